@@ -1,0 +1,6 @@
+"""Benchmarks: ``python scripts/bench.py {rainbow,envs,synthetic,train} [options]``."""
+
+from sonic_rgc.cli.bench import main
+
+if __name__ == "__main__":
+    main()

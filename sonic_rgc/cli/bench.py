@@ -1,0 +1,39 @@
+"""``scripts/bench.py``: the project's benchmarks, one sub-command per component.
+
+Each sub-command lives beside the code it measures and exposes ``main(argv)``; this module only
+dispatches, so that ``python scripts/bench.py rainbow --help`` shows that benchmark's own options.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from sonic_rgc.cli import guarded
+
+SUITES = {
+    "rainbow": ("rainbow.bench", "learner: full learn step vs plain eager reference, replay, GFLOP/s"),
+    "envs": ("sonic_rgc.envs.bench", "emulator, wrapper stack and subprocess workers (Airstriker)"),
+    "synthetic": ("sonic_rgc.envs.synthetic.bench", "synthetic platformer frames/s vs the emulator"),
+    "train": ("sonic_rgc.train.bench", "end-to-end training steps/s vs the learner-bound rate"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: bench.py SUITE [options]", "", "suites:"]
+    lines += [f"  {name:<10} {help_}" for name, (_, help_) in SUITES.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark suite named by the first argument with the remaining arguments."""
+    args = sys.argv[1:] if argv is None else argv
+    if not args or args[0] in ("-h", "--help") or args[0] not in SUITES:
+        print(_usage(), file=sys.stderr if args and args[0] not in ("-h", "--help") else sys.stdout)
+        raise SystemExit(0 if args and args[0] in ("-h", "--help") else 2)
+    module = importlib.import_module(SUITES[args[0]][0])
+    guarded(lambda: module.main(args[1:]))
+
+
+if __name__ == "__main__":
+    main()

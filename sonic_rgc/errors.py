@@ -1,0 +1,25 @@
+"""The project's exception types: errors a user can cause, with messages that say what to do.
+
+The CLI catches :class:`SonicRgcError` (and ``rainbow.RainbowError``), prints the message without a
+traceback and exits non-zero.
+"""
+
+
+class SonicRgcError(Exception):
+    """Base class for user-facing errors of the harness (bad split, unknown level, missing ROM...)."""
+
+
+class ConfigError(SonicRgcError, ValueError):
+    """An option or config value is out of range; the message names the option."""
+
+
+class LevelError(SonicRgcError, ValueError):
+    """An unknown game or level, or a malformed or inconsistent split file."""
+
+
+class RomNotFoundError(SonicRgcError, FileNotFoundError):
+    """The game's ROM is not imported into stable-retro; the message says how to import it."""
+
+
+class CheckpointError(SonicRgcError):
+    """A checkpoint is missing, corrupt or from another kind of run."""
