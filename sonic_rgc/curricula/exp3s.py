@@ -77,6 +77,7 @@ class MultiExp3S:
         self.seed = check_seed(seed)
         self._rng = np.random.default_rng(self.seed)
         self._log_weights = [np.zeros(n) for n in self.sizes]
+        self._log_probs = self._compute_log_probs()
         self._updates = 0
         self._pending: list[tuple[tuple[int, ...], list[np.ndarray]]] = []
 
@@ -91,7 +92,7 @@ class MultiExp3S:
 
     def log_probabilities(self) -> list[np.ndarray]:
         """The log of equation (1) per bandit."""
-        return [self._log_policy(w) for w in self._log_weights]
+        return [lp.copy() for lp in self._log_probs]
 
     def probabilities(self) -> list[np.ndarray]:
         """Equation (1) per bandit: ``(1 - epsilon) softmax(w_m) + epsilon / N_m``."""
@@ -99,7 +100,7 @@ class MultiExp3S:
 
     def sample(self) -> tuple[int, ...]:
         """Draw one arm per bandit from equation (1), remembering the probabilities used."""
-        log_probs = self.log_probabilities()
+        log_probs = self._log_probs
         choice = tuple(self._draw(np.exp(lp)) for lp in log_probs)
         self._pending.append((choice, log_probs))
         if len(self._pending) > MAX_PENDING_SAMPLES:
@@ -131,6 +132,7 @@ class MultiExp3S:
             x = w + self.eta * rhat
             new_weights.append(self._mix(x, alpha))
         self._log_weights = new_weights
+        self._log_probs = self._compute_log_probs()
         self._updates = t
 
     def state_dict(self) -> dict[str, Any]:
@@ -171,10 +173,14 @@ class MultiExp3S:
         ):
             raise CheckpointError(f"bandit state: log-weights do not match sizes {self.sizes}")
         self._log_weights = weights
+        self._log_probs = self._compute_log_probs()
         self._pending = pending
         self._updates = updates
         self.seed = seed
         self._rng = rng
+
+    def _compute_log_probs(self) -> list[np.ndarray]:
+        return [self._log_policy(w) for w in self._log_weights]
 
     def _log_policy(self, w: np.ndarray) -> np.ndarray:
         n = w.size
@@ -194,7 +200,7 @@ class MultiExp3S:
             if pending_choice == choice:
                 del self._pending[k]
                 return log_probs
-        return self.log_probabilities()
+        return self._log_probs
 
     @staticmethod
     def _mix(x: np.ndarray, alpha: float) -> np.ndarray:
@@ -202,10 +208,15 @@ class MultiExp3S:
         n = x.size
         if n == 1:
             return np.zeros(1)
-        # log sum_{j != i} exp(x_j) for every i, from prefix and suffix log-sum-exps (no cancellation).
-        prefix = np.concatenate(([-np.inf], np.logaddexp.accumulate(x)[:-1]))
-        suffix = np.concatenate((np.logaddexp.accumulate(x[::-1])[-2::-1], [-np.inf]))
-        log_others = np.logaddexp(prefix, suffix)
+        # log sum_{j != i} exp(x_j) for every i, relative to the largest x_k. For i != k the sum keeps
+        # exp(0) = 1, so subtracting exp(x_i - x_k) from the total cannot cancel; for k itself the
+        # others are summed directly.
+        k = int(np.argmax(x))
+        top = float(x[k])
+        rel = np.exp(x - top)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_others = top + np.log(rel.sum() - rel)
+        log_others[k] = _logsumexp(np.delete(x, k))
         log_mix_others = math.log(alpha / (n - 1)) + log_others
         # At t = 1 (alpha = 1) the (1 - alpha) term vanishes: each weight is a pure mix of the others.
         mixed = log_mix_others if alpha == 1.0 else np.logaddexp(math.log1p(-alpha) + x, log_mix_others)
