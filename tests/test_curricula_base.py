@@ -89,7 +89,9 @@ def test_counters_accumulate_train_and_eval_steps_apart():
     curriculum = _joint()
     for _ in range(3):
         round_ = curriculum.next_round(0.0)
-        curriculum.observe(RoundOutcome(round_.round_id, (1.0,), (2.0,), (3.0,), train_steps=100, eval_steps=40))
+        curriculum.observe(
+            RoundOutcome(round_.round_id, (1.0,), (2.0,), (3.0,), train_steps=100, eval_steps=40)
+        )
     assert curriculum.train_steps == 300 and curriculum.eval_steps == 120
     metrics = curriculum.metrics()
     assert metrics["rounds"] == 3 and metrics["train_episodes"] == 3 and metrics["eval_episodes"] == 6

@@ -277,7 +277,13 @@ def test_scaler_output_is_in_range_and_includes_the_current_payoff():
     for i, raw in enumerate(raws):
         got = scaler.scale(float(raw))
         low, high = np.percentile(raws[: i + 1], [20, 80])
-        want = -1.0 if raw < low else 1.0 if raw > high else (0.0 if high == low else 2 * (raw - low) / (high - low) - 1)
+        want = (
+            -1.0
+            if raw < low
+            else 1.0
+            if raw > high
+            else (0.0 if high == low else 2 * (raw - low) / (high - low) - 1)
+        )
         assert got == pytest.approx(want, abs=1e-12)
         assert -1.0 <= got <= 1.0
 
