@@ -1,0 +1,114 @@
+"""Everything that makes an environment: backends, the contest preprocessing, subprocess workers.
+
+``make_env(level, backend="retro"|"synthetic", seed=..., **options)`` returns a Gymnasium env with
+uint8 ``(4, 84, 84)`` observations and ``Discrete(7)`` actions, exactly as the Retro Contest's
+Rainbow baseline saw Sonic (options switch the pieces the baselines differ on). Never imports torch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.wrappers import TimeLimit
+
+from sonic_rgc.envs.wrappers import (
+    AllowBacktracking,
+    FrameStack,
+    LevelMonitor,
+    RewardScaler,
+    SonicDiscretizer,
+    StochasticFrameSkip,
+    WarpFrame,
+)
+from sonic_rgc.errors import ConfigError
+from sonic_rgc.levels import Level
+
+BACKENDS = ("retro", "synthetic")
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """The preprocessing choices the contest baselines differ on (defaults: the joint Rainbow's)."""
+
+    allow_backtracking: bool = True
+    """Reward only new progress (AllowBacktracking), as the Rainbow baseline did."""
+    reward_scale: float = 1.0
+    """Multiply rewards by this (the PPO baseline used 0.01; Rainbow did not scale)."""
+    sticky_prob: float = 0.25
+    """Probability that the previous action is held on the first frame of an agent step."""
+    frames_per_step: int = 4
+    """Emulator frames per agent step (StochasticFrameSkip's n); rewards are summed over them."""
+    time_limit_steps: int = 4500
+    """Agent steps before an episode is truncated (4,500 x 4 frames = 5 minutes of play)."""
+    frame_stack: int = 4
+    """Number of 84x84 frames stacked into one observation."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.sticky_prob <= 1.0:
+            raise ConfigError(f"sticky_prob must be in [0, 1], got {self.sticky_prob}")
+        if self.reward_scale <= 0.0:
+            raise ConfigError(f"reward_scale must be > 0, got {self.reward_scale}")
+        for name in ("frames_per_step", "time_limit_steps", "frame_stack"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+
+def _options(options: EnvOptions | None, overrides: dict[str, Any]) -> EnvOptions:
+    known = {f.name for f in dataclasses.fields(EnvOptions)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ConfigError(f"unknown env option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    return dataclasses.replace(options or EnvOptions(), **overrides)
+
+
+def make_raw_env(level: Level, backend: str) -> gym.Env:
+    """The backend's raw env of ``level``: one frame per step, MultiBinary(12), 224x320x3 RGB."""
+    if backend == "retro":
+        from sonic_rgc.envs.retro import make_retro_env
+
+        return make_retro_env(level)
+    if backend == "synthetic":
+        from sonic_rgc.envs.synthetic import SyntheticSonicEnv
+
+        return SyntheticSonicEnv(level.game, level.state)
+    raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def wrap_contest(raw_env: gym.Env, level: Level, seed: int = 0, options: EnvOptions | None = None) -> gym.Env:
+    """Stack the contest preprocessing on a raw env (see ``sonic_rgc.envs.wrappers`` for the order)."""
+    opts = options or EnvOptions()
+    env = SonicDiscretizer(raw_env)
+    env = StochasticFrameSkip(env, n=opts.frames_per_step, stickprob=opts.sticky_prob, seed=seed)
+    env = TimeLimit(env, max_episode_steps=opts.time_limit_steps)
+    env = LevelMonitor(env, level, seed=seed)
+    if opts.allow_backtracking:
+        env = AllowBacktracking(env)
+    if opts.reward_scale != 1.0:
+        env = RewardScaler(env, opts.reward_scale)
+    env = WarpFrame(env)
+    return FrameStack(env, opts.frame_stack)
+
+
+def make_env(
+    level: Level | str,
+    backend: str = "retro",
+    seed: int = 0,
+    options: EnvOptions | None = None,
+    **overrides: Any,
+) -> gym.Env:
+    """Build the contest stack on ``level`` (a Level or ``GAME/STATE``); ``seed`` drives its randomness.
+
+    Options come from ``options`` with any ``EnvOptions`` field overridden by keyword.
+    ``env.reset(options={"level": other})`` switches to another level of the same game.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    level = level if isinstance(level, Level) else Level.parse(level)
+    opts = _options(options, overrides)
+    return wrap_contest(make_raw_env(level, backend), level, seed, opts)
+
+
+__all__ = ["BACKENDS", "EnvOptions", "make_env", "make_raw_env", "wrap_contest"]

@@ -1,0 +1,320 @@
+"""N environments in N subprocesses (stable-retro allows one emulator per process).
+
+The trainer tells each worker the level of its next episode at reset and steps any subset of the
+workers at once; the workers run in parallel and the call returns when all of them answered. A
+worker that dies (emulator crash, killed process) or stops answering is restarted and its step is
+reported as ``failed`` with the episode ended, so the trainer discards that episode instead of
+hanging or silently losing it.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing as mp
+import pickle
+import time
+import traceback
+import weakref
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sonic_rgc.errors import SonicRgcError
+from sonic_rgc.levels import Level
+
+EnvFactory = Callable[[Level, int], gym.Env]
+"""Picklable ``(level, seed) -> env``, e.g. ``functools.partial(make_env, backend="retro")``."""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One worker's answer to a step. ``failed``: the worker died or hung; discard the episode."""
+
+    obs: np.ndarray
+    reward: float
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+    failed: bool = False
+
+    @property
+    def done(self) -> bool:
+        """Whether the episode ended (the worker then waits for a reset)."""
+        return self.terminated or self.truncated
+
+
+def worker_seed(seed: int, index: int, generation: int, build: int) -> int:
+    """Seed of the ``build``-th env of worker ``index`` in its ``generation``-th process."""
+    return int(np.random.SeedSequence([seed, index, generation, build]).generate_state(1)[0])
+
+
+def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, generation: int) -> None:
+    """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes."""
+    env: gym.Env | None = None
+    game: str | None = None
+    builds = 0
+    try:
+        while True:
+            try:
+                command, payload = conn.recv()
+            except EOFError:
+                return
+            if command == "close":
+                return
+            try:
+                if command == "reset":
+                    level: Level = payload
+                    if env is None or game != level.game:
+                        if env is not None:
+                            env.close()
+                            env = None
+                        env = factory(level, worker_seed(seed, index, generation, builds))
+                        game = level.game
+                        builds += 1
+                        obs, _ = env.reset()
+                    else:
+                        obs, _ = env.reset(options={"level": level})
+                    conn.send(("ok", obs))
+                elif command == "step":
+                    assert env is not None
+                    obs, reward, terminated, truncated, info = env.step(payload)
+                    conn.send(("ok", (obs, float(reward), bool(terminated), bool(truncated), info)))
+            except Exception as error:
+                conn.send(("error", _portable(error)))
+    except (BrokenPipeError, KeyboardInterrupt):
+        return
+    finally:
+        if env is not None:
+            env.close()
+
+
+def _portable(error: Exception) -> Exception:
+    """``error`` if it pickles (project errors do), else a SonicRgcError carrying its traceback."""
+    try:
+        pickle.loads(pickle.dumps(error))
+    except Exception:
+        return SonicRgcError("env worker failed:\n" + "".join(traceback.format_exception(error)))
+    return error
+
+
+class _WorkerDied(Exception):
+    """The worker process exited, broke its pipe or did not answer in time."""
+
+
+class EnvWorkers:
+    """``num_envs`` subprocess workers, each with one env built by ``env_factory``.
+
+    ``start_method`` is ``forkserver`` (or ``spawn``): never a plain fork of a process that may
+    have imported torch. ``timeout_s`` bounds every reset/step wait; a worker over it is killed
+    and restarted.
+    """
+
+    def __init__(
+        self,
+        env_factory: EnvFactory,
+        num_envs: int,
+        seed: int,
+        *,
+        start_method: str = "forkserver",
+        timeout_s: float = 120.0,
+    ) -> None:
+        if num_envs < 1:
+            raise SonicRgcError(f"num_envs must be >= 1, got {num_envs}")
+        if start_method not in ("forkserver", "spawn"):
+            raise SonicRgcError(f"start_method must be forkserver or spawn, got {start_method!r}")
+        self._ctx = mp.get_context(start_method)
+        self._factory = env_factory
+        self._seed = seed
+        self.num_envs = num_envs
+        self.timeout_s = timeout_s
+        self._procs: list[Any] = [None] * num_envs
+        self._conns: list[Connection | None] = [None] * num_envs
+        self._generations = [0] * num_envs
+        self._levels: list[Level | None] = [None] * num_envs
+        self._last_obs: list[np.ndarray | None] = [None] * num_envs
+        self._needs_reset = [True] * num_envs
+        self.restarts = 0
+        """How many times a dead or hung worker was restarted."""
+        self._closed = False
+        for index in range(num_envs):
+            self._start(index)
+        atexit.register(_close_at_exit, weakref.ref(self))
+
+    @property
+    def pids(self) -> list[int]:
+        """Process ids of the workers (for monitoring, and tests that kill one)."""
+        return [proc.pid for proc in self._procs]
+
+    def _start(self, index: int) -> None:
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(
+            target=_worker_main,
+            args=(child, self._factory, self._seed, index, self._generations[index]),
+            name=f"env-worker-{index}",
+            daemon=True,
+        )
+        proc.start()
+        child.close()
+        self._procs[index] = proc
+        self._conns[index] = parent
+        self._needs_reset[index] = True
+
+    def _restart(self, index: int) -> None:
+        self._kill(index)
+        self._generations[index] += 1
+        self.restarts += 1
+        self._start(index)
+
+    def _kill(self, index: int) -> None:
+        proc, conn = self._procs[index], self._conns[index]
+        if conn is not None:
+            conn.close()
+        if proc is not None:
+            if proc.is_alive():
+                proc.kill()
+            proc.join(timeout=5)
+        self._procs[index] = None
+        self._conns[index] = None
+
+    def _gather(self, indices: list[int]) -> dict[int, tuple[str, Any] | _WorkerDied]:
+        """Wait for one answer from each of ``indices``; a dead or silent worker gets _WorkerDied."""
+        answers: dict[int, tuple[str, Any] | _WorkerDied] = {}
+        owner: dict[Any, int] = {self._conns[i]: i for i in indices}
+        owner.update({self._procs[i].sentinel: i for i in indices})
+        deadline = time.monotonic() + self.timeout_s
+        while len(answers) < len(indices):
+            waiting = [i for i in indices if i not in answers]
+            handles = [self._conns[i] for i in waiting] + [self._procs[i].sentinel for i in waiting]
+            ready = wait(handles, max(0.0, deadline - time.monotonic()))
+            if not ready:
+                answers.update({i: _WorkerDied(f"no answer within {self.timeout_s:g} s") for i in waiting})
+                break
+            for handle in ready:
+                index = owner[handle]
+                if index in answers:
+                    continue
+                conn = self._conns[index]
+                if conn.poll():
+                    try:
+                        answers[index] = conn.recv()
+                    except (EOFError, OSError):
+                        answers[index] = _WorkerDied("its pipe closed")
+                elif handle is not conn:
+                    answers[index] = _WorkerDied(f"its process exited (code {self._procs[index].exitcode})")
+        return answers
+
+    def _send(self, index: int, message: tuple[str, Any]) -> bool:
+        try:
+            self._conns[index].send(message)
+        except (BrokenPipeError, OSError):
+            return False
+        return True
+
+    def reset(self, assignments: Mapping[int, Level]) -> dict[int, np.ndarray]:
+        """Reset the given workers in parallel, each on its level; returns their first observations.
+
+        A worker whose env is of another game rebuilds it. A worker that dies during reset is
+        restarted and retried once; errors of the env itself (unknown level, missing ROM) propagate.
+        """
+        self._check_open()
+        indices = self._indices(assignments)
+        result: dict[int, np.ndarray] = {}
+        for attempt in range(2):
+            died = [i for i in indices if not self._send(i, ("reset", assignments[i]))]
+            answers = self._gather([i for i in indices if i not in died])
+            retry = list(died)
+            errors = []
+            for index, answer in sorted(answers.items()):
+                if isinstance(answer, _WorkerDied):
+                    retry.append(index)
+                    continue
+                status, payload = answer
+                if status == "error":
+                    errors.append(payload)
+                    continue
+                result[index] = payload
+                self._levels[index] = assignments[index]
+                self._last_obs[index] = payload
+                self._needs_reset[index] = False
+            for index in retry:
+                self._restart(index)
+            if errors:
+                raise errors[0]
+            if not retry:
+                return result
+            if attempt == 1:
+                raise SonicRgcError(
+                    f"env workers {sorted(retry)} died twice while resetting; see their stderr"
+                )
+            indices = retry
+        return result
+
+    def step(self, actions: Mapping[int, int]) -> dict[int, StepResult]:
+        """Step the given workers in parallel; a worker whose episode ended must be reset first."""
+        self._check_open()
+        indices = self._indices(actions)
+        waiting = [i for i in indices if self._needs_reset[i]]
+        if waiting:
+            raise RuntimeError(f"env workers {waiting} must be reset before stepping (their episode ended)")
+        died = [i for i in indices if not self._send(i, ("step", int(actions[i])))]
+        answers: dict[int, Any] = {i: _WorkerDied("the pipe closed") for i in died}
+        answers.update(self._gather([i for i in indices if i not in died]))
+        results = {}
+        for index in indices:
+            answer = answers[index]
+            if isinstance(answer, _WorkerDied) or answer[0] == "error":
+                reason = str(answer) if isinstance(answer, _WorkerDied) else repr(answer[1])
+                self._restart(index)
+                info = {"level": self._levels[index], "failure": reason}
+                results[index] = StepResult(self._last_obs[index], 0.0, False, True, info, failed=True)
+                continue
+            obs, reward, terminated, truncated, info = answer[1]
+            self._last_obs[index] = obs
+            self._needs_reset[index] = terminated or truncated
+            results[index] = StepResult(obs, reward, terminated, truncated, info)
+        return results
+
+    def _indices(self, mapping: Mapping[int, Any]) -> list[int]:
+        indices = sorted(mapping)
+        bad = [i for i in indices if not 0 <= i < self.num_envs]
+        if bad:
+            raise SonicRgcError(f"no env workers {bad}: indices run from 0 to {self.num_envs - 1}")
+        return indices
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("EnvWorkers is closed")
+
+    def close(self) -> None:
+        """Stop every worker (ask, then kill what does not exit); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for index in range(self.num_envs):
+            if self._conns[index] is not None:
+                self._send(index, ("close", None))
+        for index in range(self.num_envs):
+            proc = self._procs[index]
+            if proc is not None:
+                proc.join(timeout=5)
+            self._kill(index)
+
+    def __enter__(self) -> EnvWorkers:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            self.close()
+
+
+def _close_at_exit(ref: weakref.ref[EnvWorkers]) -> None:
+    workers = ref()
+    if workers is not None:
+        workers.close()

@@ -1,0 +1,228 @@
+"""Levels (game + save state) and split files: the curriculum's arms and what is held out.
+
+A :class:`Level` is a plain value. Game names are accepted as the contest's CSV files spell them
+(``SonicTheHedgehog-Genesis``) or as stable-retro 1.0.1 does (``SonicTheHedgehog-Genesis-v0``) and
+are normalised to the installed stable-retro's name. Split files are CSVs in ``splits/``
+(``game,state,set`` with ``set`` in ``train``/``test``); loading validates every row against the
+installed integrations, so a typo fails at start-up with a message, not hours into a run.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import stable_retro.data as retro_data
+
+from sonic_rgc.errors import LevelError
+
+SPLITS_DIR = Path(__file__).resolve().parent.parent / "splits"
+"""The repository's ``splits/`` folder, where bare split names are looked up."""
+
+INTEGRATIONS = retro_data.Integrations.CUSTOM
+"""Where games are looked up: stable-retro's bundled integrations plus any added custom paths."""
+
+_VERSION_SUFFIX = re.compile(r"-v\d+$")
+_SPLIT_SETS = ("train", "test")
+
+
+def add_integration_path(path: str | os.PathLike[str]) -> None:
+    """Make the custom integrations in folder ``path`` (one sub-folder per game) known to this process.
+
+    Idempotent. Subprocess workers must call it again themselves (stable-retro keeps the list per
+    process).
+    """
+    folder = str(Path(path).resolve())
+    retro_data.Integrations._init()
+    if folder not in retro_data.Integrations.CUSTOM_PATHS:
+        retro_data.Integrations.add_custom_path(folder)
+
+
+def _integration_dir(game: str) -> str | None:
+    """The folder of ``game``'s integration, or None when no integration of that name is installed."""
+    data_file = retro_data.get_file_path(game, "data.json", INTEGRATIONS)
+    return os.path.dirname(data_file) if data_file else None
+
+
+def normalise_game(game: str) -> str:
+    """The installed stable-retro's name for ``game`` (adds ``-v0`` where the integration has it).
+
+    Names of games that are not installed are returned with the ``-v0`` suffix stable-retro 1.0.1
+    gives every game, so that equal levels compare equal; :func:`validate_level` rejects them.
+    """
+    game = game.strip()
+    if _integration_dir(game) is not None or _VERSION_SUFFIX.search(game):
+        return game
+    return f"{game}-v0"
+
+
+def list_games() -> list[str]:
+    """Every game with an installed integration (with or without its ROM)."""
+    games = set()
+    for folder in INTEGRATIONS.paths:
+        root = os.path.join(retro_data.path(), folder)
+        if os.path.isdir(root):
+            games.update(name for name in os.listdir(root) if _integration_dir(name) is not None)
+    return sorted(games)
+
+
+def list_states(game: str) -> list[str]:
+    """The save states (levels) the installed integration of ``game`` has, sorted."""
+    return sorted(set(retro_data.list_states(normalise_game(game), INTEGRATIONS)))
+
+
+@dataclass(frozen=True, order=True)
+class Level:
+    """One level: a game and a save state of it, e.g. ``SonicTheHedgehog-Genesis-v0/GreenHillZone.Act1``."""
+
+    game: str
+    """stable-retro game name, normalised on construction (``-v0`` added where needed)."""
+    state: str
+    """Save-state name inside the game's integration (``GreenHillZone.Act1``)."""
+
+    def __post_init__(self) -> None:
+        if not self.game.strip() or not self.state.strip():
+            raise LevelError(f"a level needs a game and a state, got game={self.game!r} state={self.state!r}")
+        object.__setattr__(self, "game", normalise_game(self.game))
+        object.__setattr__(self, "state", self.state.strip())
+
+    def __str__(self) -> str:
+        return f"{self.game}/{self.state}"
+
+    @classmethod
+    def parse(cls, text: str) -> Level:
+        """Parse ``GAME/STATE`` (the form ``str(level)`` prints)."""
+        game, sep, state = text.strip().partition("/")
+        if not sep or not game or not state or "/" in state:
+            raise LevelError(f"cannot parse level {text!r}: expected GAME/STATE, e.g. {EXAMPLE_LEVEL}")
+        return cls(game, state)
+
+
+EXAMPLE_LEVEL = "SonicTheHedgehog-Genesis-v0/GreenHillZone.Act1"
+
+
+def _closest(word: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(word, choices, n=3, cutoff=0.5) or choices[:3]
+    return ", ".join(close) if close else "(none)"
+
+
+def validate_level(level: Level) -> None:
+    """Raise LevelError unless the installed integrations have ``level``'s game and state."""
+    if _integration_dir(level.game) is None:
+        raise LevelError(
+            f"unknown game {level.game!r}: stable-retro has no integration of that name "
+            f"(closest: {_closest(level.game, list_games())})"
+        )
+    states = list_states(level.game)
+    if level.state not in states:
+        raise LevelError(
+            f"unknown level {level}: {level.game} has no state {level.state!r} "
+            f"(closest: {_closest(level.state, states)})"
+        )
+
+
+@dataclass(frozen=True)
+class Split:
+    """A named pair of disjoint level sets: what the agent trains on and what it is evaluated on."""
+
+    name: str
+    """The split's name (its file's stem, e.g. ``sonic1-split1``)."""
+    train: tuple[Level, ...]
+    """Training levels, in file order."""
+    test: tuple[Level, ...] = field(default=())
+    """Held-out test levels, in file order."""
+
+    @property
+    def games(self) -> tuple[str, ...]:
+        """The games the split's levels come from, sorted."""
+        return tuple(sorted({level.game for level in self.train + self.test}))
+
+
+def list_splits() -> list[str]:
+    """Names of the split files (``game,state,set``) in the repository's ``splits/`` folder."""
+    return sorted(path.stem for path in SPLITS_DIR.glob("*.csv") if "set" in _read_header(path))
+
+
+def list_level_files() -> list[str]:
+    """Names of every CSV in ``splits/``: the split files and the contest's plain level lists."""
+    return sorted(path.stem for path in SPLITS_DIR.glob("*.csv"))
+
+
+def _read_header(path: Path) -> list[str]:
+    with path.open(newline="") as handle:
+        first = next(csv.reader(handle), [])
+    return [column.strip() for column in first]
+
+
+def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
+    text = os.fspath(name_or_path)
+    looks_like_path = text.endswith(".csv") or os.sep in text or (os.altsep and os.altsep in text)
+    path = Path(text) if looks_like_path else SPLITS_DIR / f"{text}.csv"
+    if not path.is_file():
+        raise LevelError(
+            f"no split file {text!r} (looked for {path}); available in {SPLITS_DIR}: "
+            f"{', '.join(list_level_files()) or '(none)'}; or pass the path of a CSV file"
+        )
+    return path
+
+
+def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, Level, str]]:
+    """Rows of ``path`` as (line number, level, set); validates format, levels and duplicates."""
+    rows: list[tuple[int, Level, str]] = []
+    seen: dict[Level, tuple[int, str]] = {}
+    with path.open(newline="") as handle:
+        lines = list(enumerate(csv.reader(handle), start=1))
+    content = [(n, [cell.strip() for cell in row]) for n, row in lines if row and not row[0].startswith("#")]
+    if not content or tuple(content[0][1]) != columns:
+        line, got = (content[0][0], ",".join(content[0][1])) if content else (1, "an empty file")
+        raise LevelError(f"{path}:{line}: expected the header {','.join(columns)}, got {got}")
+    for number, cells in content[1:]:
+        where = f"{path}:{number}"
+        if len(cells) != len(columns) or not all(cells):
+            raise LevelError(
+                f"{where}: malformed line {','.join(cells)!r}: expected {len(columns)} non-empty values "
+                f"({','.join(columns)})"
+            )
+        level = Level(cells[0], cells[1])
+        which = cells[2] if len(columns) == 3 else "train"
+        if which not in _SPLIT_SETS:
+            raise LevelError(f"{where}: set must be one of {', '.join(_SPLIT_SETS)}, got {which!r}")
+        try:
+            validate_level(level)
+        except LevelError as error:
+            raise LevelError(f"{where}: {error}") from None
+        if level in seen:
+            first_line, first_set = seen[level]
+            if first_set == which:
+                raise LevelError(f"{where}: {level} is listed twice (first on line {first_line})")
+            raise LevelError(f"{where}: {level} is in both {first_set} (line {first_line}) and {which}")
+        seen[level] = (number, which)
+        rows.append((number, level, which))
+    return rows
+
+
+def load_split(name_or_path: str | os.PathLike[str]) -> Split:
+    """Load and validate a split: a bare name (``sonic1-split1``) from ``splits/``, or a CSV path."""
+    path = _resolve(name_or_path)
+    if "set" not in _read_header(path):
+        raise LevelError(
+            f"{path} lists levels without a set column (game,state); a split needs game,state,set "
+            f"with set in train/test (load_levels reads plain level lists); "
+            f"splits: {', '.join(list_splits())}"
+        )
+    rows = _read_rows(path, ("game", "state", "set"))
+    train = tuple(level for _, level, which in rows if which == "train")
+    test = tuple(level for _, level, which in rows if which == "test")
+    if not train:
+        raise LevelError(f"{path}: the split has no training levels (no row with set=train)")
+    return Split(name=path.stem, train=train, test=test)
+
+
+def load_levels(name_or_path: str | os.PathLike[str]) -> tuple[Level, ...]:
+    """Load and validate a plain level list (``game,state``), e.g. the contest's ``contest-train``."""
+    path = _resolve(name_or_path)
+    return tuple(level for _, level, _ in _read_rows(path, ("game", "state")))
