@@ -1,0 +1,132 @@
+"""Levels and split files: parsing, normalisation and every validation error."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import pytest
+
+from sonic_rgc.errors import LevelError
+from sonic_rgc.levels import Level, list_splits, list_states, load_levels, load_split, validate_level
+
+SONIC1 = "SonicTheHedgehog-Genesis-v0"
+SONIC2 = "SonicTheHedgehog2-Genesis-v0"
+
+
+def test_game_names_are_normalised_with_or_without_suffix() -> None:
+    assert Level("SonicTheHedgehog-Genesis", "GreenHillZone.Act1") == Level(SONIC1, "GreenHillZone.Act1")
+    assert Level("SonicTheHedgehog-Genesis", "GreenHillZone.Act1").game == SONIC1
+
+
+def test_level_str_parse_round_trip_hash_order_pickle() -> None:
+    level = Level("SonicTheHedgehog-Genesis", "GreenHillZone.Act1")
+    assert str(level) == "SonicTheHedgehog-Genesis-v0/GreenHillZone.Act1"
+    assert Level.parse(str(level)) == level
+    assert Level.parse("SonicTheHedgehog-Genesis/GreenHillZone.Act1") == level
+    assert len({level, Level(SONIC1, "GreenHillZone.Act1")}) == 1
+    assert sorted([Level(SONIC1, "MarbleZone.Act1"), level]) == [level, Level(SONIC1, "MarbleZone.Act1")]
+    assert pickle.loads(pickle.dumps(level)) == level
+
+
+@pytest.mark.parametrize("text", ["GreenHillZone.Act1", "/GreenHillZone.Act1", "Sonic/", "a/b/c"])
+def test_parse_rejects_malformed_text(text: str) -> None:
+    with pytest.raises(LevelError, match="GAME/STATE"):
+        Level.parse(text)
+
+
+def test_unknown_level_names_the_closest_valid_ones() -> None:
+    with pytest.raises(LevelError, match=r"closest: GreenHillZone\.Act1"):
+        validate_level(Level(SONIC1, "GreenHilZone.Act1"))
+
+
+def test_unknown_game_names_the_closest_games() -> None:
+    with pytest.raises(LevelError, match=r"unknown game.*SonicTheHedgehog-Genesis-v0"):
+        validate_level(Level("SonicTheHedgehog-Genesys", "GreenHillZone.Act1"))
+
+
+def test_states_of_the_installed_integrations() -> None:
+    assert len(list_states(SONIC1)) == 17
+    assert len(list_states("SonicTheHedgehog2-Genesis")) == 18
+
+
+def test_shipped_splits_load_and_match_the_reference() -> None:
+    assert list_splits() == ["sonic1-split1", "sonic1-split2", "sonic2-split1", "sonic2-split2"]
+    s1 = load_split("sonic1-split1")
+    assert (len(s1.train), len(s1.test), s1.games) == (13, 4, (SONIC1,))
+    assert Level(SONIC1, "GreenHillZone.Act2") in s1.test
+    s2 = load_split("sonic2-split1")
+    assert (len(s2.train), len(s2.test), s2.games) == (15, 3, (SONIC2,))
+    for name, game in (("sonic1-split2", SONIC1), ("sonic2-split2", SONIC2)):
+        split = load_split(name)
+        assert len(split.test) == 4
+        assert set(split.train) | set(split.test) == {Level(game, s) for s in list_states(game)}
+        split1 = load_split(name.replace("split2", "split1"))
+        assert not set(split.test) & set(split1.test)
+        zones = {level.state.split(".")[0] for level in split.train}
+        assert {level.state.split(".")[0] for level in split.test} <= zones
+
+
+def test_contest_level_lists() -> None:
+    train, validation = load_levels("contest-train"), load_levels("contest-validation")
+    assert len(train) == 28 and len(validation) == 7
+    assert not set(train) & set(validation)
+    with pytest.raises(LevelError, match="without a set column"):
+        load_split("contest-train")
+
+
+def test_a_split_can_be_given_by_path(tmp_path: Path) -> None:
+    path = tmp_path / "mine.csv"
+    path.write_text(f"game,state,set\n{SONIC1},GreenHillZone.Act1,train\n{SONIC1},MarbleZone.Act1,test\n")
+    split = load_split(path)
+    assert split.name == "mine"
+    assert split.train == (Level(SONIC1, "GreenHillZone.Act1"),)
+    assert split.test == (Level(SONIC1, "MarbleZone.Act1"),)
+
+
+def test_unknown_split_name_lists_the_available_ones() -> None:
+    with pytest.raises(LevelError, match=r"no split file 'sonic3-split1'.*sonic1-split1"):
+        load_split("sonic3-split1")
+
+
+def _split_error(tmp_path: Path, body: str) -> str:
+    path = tmp_path / "bad.csv"
+    path.write_text(body)
+    with pytest.raises(LevelError) as error:
+        load_split(path)
+    return str(error.value)
+
+
+def test_malformed_line_reports_file_and_line(tmp_path: Path) -> None:
+    message = _split_error(tmp_path, f"game,state,set\n{SONIC1},GreenHillZone.Act1,train\n{SONIC1},oops\n")
+    assert "bad.csv:3: malformed line" in message
+
+
+def test_bad_set_and_bad_header(tmp_path: Path) -> None:
+    assert "bad.csv:2: set must be" in _split_error(
+        tmp_path, f"game,state,set\n{SONIC1},GreenHillZone.Act1,dev\n"
+    )
+    assert "expected the header" in _split_error(
+        tmp_path, f"game,level,set\n{SONIC1},GreenHillZone.Act1,train\n"
+    )
+
+
+def test_unknown_level_in_a_file_reports_its_line(tmp_path: Path) -> None:
+    message = _split_error(
+        tmp_path, f"game,state,set\n{SONIC1},GreenHillZone.Act1,train\n{SONIC1},GreenHill,test\n"
+    )
+    assert "bad.csv:3: unknown level" in message and "GreenHillZone" in message
+
+
+def test_level_in_both_sets_and_duplicates(tmp_path: Path) -> None:
+    header = f"game,state,set\n{SONIC1},GreenHillZone.Act1,train\n"
+    both = _split_error(tmp_path, header + "SonicTheHedgehog-Genesis,GreenHillZone.Act1,test\n")
+    assert "bad.csv:3" in both and "in both train (line 2) and test" in both
+    twice = _split_error(tmp_path, header + f"{SONIC1},GreenHillZone.Act1,train\n")
+    assert "bad.csv:3" in twice and "listed twice (first on line 2)" in twice
+
+
+def test_split_without_training_levels(tmp_path: Path) -> None:
+    assert "no training levels" in _split_error(
+        tmp_path, f"game,state,set\n{SONIC1},GreenHillZone.Act1,test\n"
+    )
