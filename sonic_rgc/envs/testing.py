@@ -65,6 +65,8 @@ REWARD_PER_FRAME = 1.0
 class TestIntegration:
     """A custom integration built by :func:`build_test_integration`."""
 
+    __test__ = False  # a data class, not a pytest test class
+
     path: Path
     """The custom-integrations folder (holds one sub-folder, named after the game)."""
     game: str

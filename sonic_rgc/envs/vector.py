@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+import cv2
 import gymnasium as gym
 import numpy as np
 
@@ -54,6 +55,7 @@ def worker_seed(seed: int, index: int, generation: int, build: int) -> int:
 
 def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, generation: int) -> None:
     """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes."""
+    cv2.setNumThreads(1)  # one worker per core: OpenCV's own thread pool would only oversubscribe
     env: gym.Env | None = None
     game: str | None = None
     builds = 0

@@ -1,0 +1,109 @@
+"""``scripts/bench.py envs``: emulator, wrapper stack and subprocess workers on the Airstriker test game.
+
+Reports bare emulator frames/s, the same through the full contest stack (agent steps/s x frames per
+step) and its overhead per frame, and agent steps/s of N subprocess workers. Each in-process figure
+is the best of ``--repeats`` interleaved runs, so that load from other processes biases both alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from sonic_rgc.envs import EnvOptions, make_env
+from sonic_rgc.envs.retro import make_retro_env
+from sonic_rgc.envs.testing import build_test_integration
+from sonic_rgc.envs.vector import EnvWorkers
+from sonic_rgc.levels import Level
+
+
+def _bare_frames_per_s(level: Level, frames: int) -> float:
+    """Frames/s of the raw stable-retro env (contest scenario, one fixed button array)."""
+    env = make_retro_env(level).unwrapped
+    try:
+        action = np.zeros(len(env.buttons), dtype=np.int8)
+        action[env.buttons.index("RIGHT")] = 1
+        env.reset()
+        start = time.perf_counter()
+        for _ in range(frames):
+            if env.step(action)[2]:
+                env.reset()
+        return frames / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def _stack_frames_per_s(level: Level, steps: int, options: EnvOptions) -> float:
+    """Emulated frames/s through ``make_env``'s full stack (agent steps/s x frames per step)."""
+    env = make_env(level, backend="retro", seed=0, options=options)
+    try:
+        env.reset()
+        start = time.perf_counter()
+        for step in range(steps):
+            _, _, terminated, truncated, _ = env.step(1 if step % 8 else 3)
+            if terminated or truncated:
+                env.reset()
+        return steps * options.frames_per_step / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def _workers_steps_per_s(factory, levels: tuple[Level, ...], num_envs: int, rounds: int) -> float:
+    """Agent steps/s summed over ``num_envs`` workers, each stepped every round."""
+    with EnvWorkers(factory, num_envs=num_envs, seed=0) as workers:
+        workers.reset({i: levels[i % len(levels)] for i in range(num_envs)})
+        start = time.perf_counter()
+        for step in range(rounds):
+            results = workers.step({i: 1 if step % 8 else 3 for i in range(num_envs)})
+            ended = {i: levels[i % len(levels)] for i, r in results.items() if r.done}
+            if ended:
+                workers.reset(ended)
+        return num_envs * rounds / (time.perf_counter() - start)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the environment benchmark and print its figures."""
+    parser = argparse.ArgumentParser(prog="bench.py envs", description=__doc__)
+    parser.add_argument("--frames", type=int, default=6000, help="emulated frames per in-process run")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved runs; the best is reported")
+    parser.add_argument("--worker-rounds", type=int, default=1500, help="step calls per worker benchmark")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to measure")
+    args = parser.parse_args(argv)
+    options = EnvOptions()
+    with tempfile.TemporaryDirectory() as folder:
+        integration = build_test_integration(folder)
+        level = integration.levels[0]
+        bare, stack = [], []
+        for _ in range(args.repeats):
+            bare.append(_bare_frames_per_s(level, args.frames))
+            stack.append(_stack_frames_per_s(level, args.frames // options.frames_per_step, options))
+        best_bare, best_stack = max(bare), max(stack)
+        skip = options.frames_per_step
+        print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        print(f"bare emulator:        {best_bare:8.0f} frames/s   (runs: {_runs(bare)})")
+        print(
+            f"full wrapper stack:   {best_stack:8.0f} frames/s   = {best_stack / skip:.0f} agent steps/s"
+            f" x {skip}"
+            f"   (runs: {_runs(stack)})"
+        )
+        print(
+            f"wrapper overhead:     {100 * (best_bare / best_stack - 1):8.1f} % per frame   (target < 10 %)"
+        )
+        factory = integration.env_factory(options)
+        rates = {
+            n: _workers_steps_per_s(factory, integration.levels, n, args.worker_rounds) for n in args.workers
+        }
+        for n, rate in rates.items():
+            print(f"{n} subprocess worker(s): {rate:8.0f} agent steps/s   ({rate * skip:.0f} frames/s)")
+        if 1 in rates:
+            for n, rate in rates.items():
+                if n > 1:
+                    print(f"speed-up of {n} workers over 1: {rate / rates[1]:.2f}x   (target for 2: >= 1.7x)")
+
+
+def _runs(rates: list[float]) -> str:
+    return ", ".join(f"{rate:.0f}" for rate in rates)

@@ -1,0 +1,22 @@
+"""The environment benchmark runs end to end (a smoke test; the figures themselves are not asserted)."""
+
+from __future__ import annotations
+
+import pytest
+
+from sonic_rgc.envs import bench
+
+
+@pytest.mark.slow
+def test_bench_prints_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
+    bench.main(["--frames", "200", "--repeats", "1", "--worker-rounds", "20", "--workers", "1", "2"])
+    out = capsys.readouterr().out
+    for line in (
+        "bare emulator:",
+        "full wrapper stack:",
+        "wrapper overhead:",
+        "1 subprocess worker(s):",
+        "2 subprocess worker(s):",
+        "speed-up of 2 workers over 1:",
+    ):
+        assert line in out
