@@ -12,9 +12,9 @@ def test_bench_prints_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
     bench.main(["--frames", "200", "--repeats", "1", "--worker-rounds", "20", "--workers", "1", "2"])
     out = capsys.readouterr().out
     for line in (
-        "bare emulator:",
-        "full wrapper stack:",
-        "wrapper overhead:",
+        "bare emulator (cpu):",
+        "full wrapper stack (wall):",
+        "wrapper overhead (cpu):",
         "1 subprocess worker(s):",
         "2 subprocess worker(s):",
         "speed-up of 2 workers over 1:",

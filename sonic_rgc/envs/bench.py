@@ -2,7 +2,9 @@
 
 Reports bare emulator frames/s, the same through the full contest stack (agent steps/s x frames per
 step) and its overhead per frame, and agent steps/s of N subprocess workers. Each in-process figure
-is the best of ``--repeats`` interleaved runs, so that load from other processes biases both alike.
+is the best of ``--repeats`` interleaved runs, so that load from other processes biases both alike,
+and is given per wall-clock second and per CPU second of this process: on a machine shared with
+other work the CPU-time figures are the fair measure of the wrappers' cost.
 """
 
 from __future__ import annotations
@@ -21,33 +23,44 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import Level
 
 
-def _bare_frames_per_s(level: Level, frames: int) -> float:
+class _Clock:
+    """Wall-clock and process CPU time elapsed since construction."""
+
+    def __init__(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def rates(self, count: float) -> tuple[float, float]:
+        """``count`` per wall second and per CPU second."""
+        return count / (time.perf_counter() - self.wall), count / (time.process_time() - self.cpu)
+
+
+def _bare_frames_per_s(level: Level, frames: int) -> tuple[float, float]:
     """Frames/s of the raw stable-retro env (contest scenario, one fixed button array)."""
     env = make_retro_env(level).unwrapped
     try:
         action = np.zeros(len(env.buttons), dtype=np.int8)
         action[env.buttons.index("RIGHT")] = 1
         env.reset()
-        start = time.perf_counter()
+        clock = _Clock()
         for _ in range(frames):
             if env.step(action)[2]:
                 env.reset()
-        return frames / (time.perf_counter() - start)
+        return clock.rates(frames)
     finally:
         env.close()
 
 
-def _stack_frames_per_s(level: Level, steps: int, options: EnvOptions) -> float:
+def _stack_frames_per_s(level: Level, steps: int, options: EnvOptions) -> tuple[float, float]:
     """Emulated frames/s through ``make_env``'s full stack (agent steps/s x frames per step)."""
     env = make_env(level, backend="retro", seed=0, options=options)
     try:
         env.reset()
-        start = time.perf_counter()
+        clock = _Clock()
         for step in range(steps):
             _, _, terminated, truncated, _ = env.step(1 if step % 8 else 3)
             if terminated or truncated:
                 env.reset()
-        return steps * options.frames_per_step / (time.perf_counter() - start)
+        return clock.rates(steps * options.frames_per_step)
     finally:
         env.close()
 
@@ -81,18 +94,15 @@ def main(argv: list[str] | None = None) -> None:
         for _ in range(args.repeats):
             bare.append(_bare_frames_per_s(level, args.frames))
             stack.append(_stack_frames_per_s(level, args.frames // options.frames_per_step, options))
-        best_bare, best_stack = max(bare), max(stack)
         skip = options.frames_per_step
         print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-        print(f"bare emulator:        {best_bare:8.0f} frames/s   (runs: {_runs(bare)})")
-        print(
-            f"full wrapper stack:   {best_stack:8.0f} frames/s   = {best_stack / skip:.0f} agent steps/s"
-            f" x {skip}"
-            f"   (runs: {_runs(stack)})"
-        )
-        print(
-            f"wrapper overhead:     {100 * (best_bare / best_stack - 1):8.1f} % per frame   (target < 10 %)"
-        )
+        for clock, column in (("wall", 0), ("cpu", 1)):
+            best_bare, best_stack = max(r[column] for r in bare), max(r[column] for r in stack)
+            overhead = 100 * (best_bare / best_stack - 1)
+            print(f"bare emulator ({clock}):      {best_bare:7.0f} frames/s")
+            steps = best_stack / skip
+            print(f"full wrapper stack ({clock}): {best_stack:7.0f} frames/s = {steps:.0f} steps/s x {skip}")
+            print(f"wrapper overhead ({clock}):   {overhead:7.1f} % per frame (target < 10 %)")
         factory = integration.env_factory(options)
         rates = {
             n: _workers_steps_per_s(factory, integration.levels, n, args.worker_rounds) for n in args.workers
@@ -103,7 +113,3 @@ def main(argv: list[str] | None = None) -> None:
             for n, rate in rates.items():
                 if n > 1:
                     print(f"speed-up of {n} workers over 1: {rate / rates[1]:.2f}x   (target for 2: >= 1.7x)")
-
-
-def _runs(rates: list[float]) -> str:
-    return ", ".join(f"{rate:.0f}" for rate in rates)
