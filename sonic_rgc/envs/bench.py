@@ -14,6 +14,7 @@ import os
 import tempfile
 import time
 
+import cv2
 import numpy as np
 
 from sonic_rgc.envs import EnvOptions, make_env
@@ -86,6 +87,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--worker-rounds", type=int, default=1500, help="step calls per worker benchmark")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to measure")
     args = parser.parse_args(argv)
+    cv2.setNumThreads(1)  # as in the env workers, where the stack runs in training
     options = EnvOptions()
     with tempfile.TemporaryDirectory() as folder:
         integration = build_test_integration(folder)
