@@ -35,24 +35,28 @@ TIME_BONUS_FRAMES = 18000
 
 @dataclass(frozen=True)
 class LoadedLevel:
-    """A generated level and its two static images (shared read-only by the envs of a process)."""
+    """A generated level and its static image (shared read-only by the envs of a process)."""
 
     name: LevelName
     layout: Layout
-    base: np.ndarray  # without rings
-    pristine: np.ndarray  # with rings
+    image: np.ndarray  # (224, width, 3): the level with every ring, without Sonic and enemies
+    ring_patches: list[np.ndarray]  # the image under each ring without it
 
 
-@lru_cache(maxsize=4)
+#: Levels kept per process: enough for the largest split's training set (about 6 MB each).
+LEVEL_CACHE_SIZE = 20
+
+
+@lru_cache(maxsize=LEVEL_CACHE_SIZE)
 def load_level(game: str, state: str) -> LoadedLevel:
     """Generate (once per process) the level ``state`` of ``game``; LevelError for unknown names."""
     name = resolve_level(game, state)
     layout = generate_layout(name.spec.knobs, name.seed)
-    base = render_static(layout, name.spec.theme, rings=False)
-    pristine = render_static(layout, name.spec.theme, rings=True)
-    base.flags.writeable = False
-    pristine.flags.writeable = False
-    return LoadedLevel(name, layout, base, pristine)
+    image, patches = render_static(layout, name.spec.theme)
+    image.flags.writeable = False
+    for patch in patches:
+        patch.flags.writeable = False
+    return LoadedLevel(name, layout, image, patches)
 
 
 def buttons_to_bits(action: Any) -> int:
@@ -123,7 +127,7 @@ class SyntheticSonicEnv(gym.Env):
     def _start(self) -> None:
         layout = self._level.layout
         if getattr(self, "_renderer_level", None) is not self._level:
-            self._renderer = Renderer(layout, self._level.name.spec.theme, self._level.base, self._level.pristine)
+            self._renderer = Renderer(layout, self._level.name.spec.theme, self._level.image, self._level.ring_patches)
             self._renderer_level = self._level
         else:
             self._renderer.reset()

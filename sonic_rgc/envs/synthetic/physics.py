@@ -54,6 +54,7 @@ SPINDASH_BASE_SPEED = 8.0  # launch speed of an uncharged spin dash
 SPINDASH_CHARGE_STEP = 2.0  # charge added by each press of jump while crouching
 SPINDASH_MAX_CHARGE = 8.0  # a full charge adds MAX/2 = 4 px/frame
 MAX_FALL_SPEED = 16.0
+WATER_EXIT_BOOST = 2.0  # leaving the water upwards doubles the upward speed (as in the games)
 AIR_DRAG_VY = 4.0  # near the top of a jump (|vy| < this, going up) horizontal speed decays by 1/32
 HURT_BOUNCE = (2.0, 4.0)  # knock-back speed (backwards, upwards) when hurt with rings
 INVULNERABLE_FRAMES = 120  # after being hurt
@@ -94,6 +95,7 @@ class PlayerState:
         "frame",
         "held",
         "hurt",
+        "in_water",
         "invulnerable",
         "jumping",
         "level_end_bonus",
@@ -124,6 +126,7 @@ class PlayerState:
         self.charge = 0.0
         self.facing = 1
         self.hurt = False  # knocked back, no control until landing
+        self.in_water = False  # below the water line in the previous frame
         self.invulnerable = 0  # frames left
         self.rings = 0
         self.lives = lives
@@ -389,7 +392,11 @@ def step(layout: Layout, st: PlayerState, buttons: int) -> None:
     st.held = buttons
     if st.hurt:
         buttons = pressed = 0
-    m = WATER if st.y - BALL_HEIGHT // 2 > layout.water_y else AIR
+    in_water = st.y - BALL_HEIGHT // 2 > layout.water_y
+    if st.in_water and not in_water and st.vy < 0:
+        st.vy = max(st.vy * WATER_EXIT_BOOST, -MAX_FALL_SPEED)
+    st.in_water = in_water
+    m = WATER if in_water else AIR
     if st.on_ground:
         _ground_control(st, layout, m, buttons, pressed)
     if not st.on_ground:

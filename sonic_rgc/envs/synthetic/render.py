@@ -90,18 +90,19 @@ def _texture(kind: str, x: np.ndarray, y: np.ndarray, t: int) -> np.ndarray:
     raise ValueError(f"unknown texture kind {kind!r}")
 
 
-def _draw_ring(img: np.ndarray, cx: int, cy: int) -> None:
+def _draw_ring(img: np.ndarray, cx: int, cy: int, color: np.ndarray) -> None:
     r = RING_RADIUS
     y0, x0 = max(cy - r, 0), max(cx - r, 0)
     patch = img[y0 : cy + r, x0 : cx + r]
     yy, xx = np.mgrid[y0 : y0 + patch.shape[0], x0 : x0 + patch.shape[1]]
     d2 = (yy - cy + 0.5) ** 2 + (xx - cx + 0.5) ** 2
-    patch[(d2 < (r - 1) ** 2) & (d2 > (r - 4) ** 2)] = RING_COLOR
-    patch[(d2 <= (r - 4) ** 2) & (d2 > (r - 5) ** 2)] = RING_COLOR * 0.6
+    patch[(d2 < (r - 1) ** 2) & (d2 > (r - 4) ** 2)] = color
+    patch[(d2 <= (r - 4) ** 2) & (d2 > (r - 5) ** 2)] = color * 0.6
 
 
-def render_static(layout: Layout, theme: Theme, rings: bool = True) -> np.ndarray:
-    """The whole level as one (224, width, 3) uint8 image, without Sonic and enemies."""
+def render_static(layout: Layout, theme: Theme) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The whole level as one (224, width, 3) uint8 image without Sonic and enemies, and for each
+    ring the image patch under it without the ring (to erase collected rings)."""
     w = layout.width
     x = np.arange(w, dtype=np.int32)[None, :]
     y = np.arange(H, dtype=np.int32)[:, None]
@@ -127,15 +128,24 @@ def render_static(layout: Layout, theme: Theme, rings: bool = True) -> np.ndarra
     img[max(gy - 56, 0) : gy, gx - 2 : gx + 2] = (90, 90, 90)
     img[max(gy - 80, 0) : gy - 56, gx - 12 : gx + 12] = (40, 90, 230)
     img[max(gy - 74, 0) : gy - 62, gx - 6 : gx + 6] = (240, 240, 240)
-    if rings:
-        for cx, cy in zip(layout.ring_x, layout.ring_y, strict=True):
-            _draw_ring(img, cx, cy)
     if layout.water_y < H:
         under = img[layout.water_y :]
         under *= 1 - WATER_ALPHA
         under += WATER_ALPHA * _color(theme.water_color)
         img[layout.water_y : layout.water_y + 2] = _color(theme.water_color) * 0.5 + 127
-    return np.clip(img, 0, 255).astype(np.uint8)
+    image = np.clip(img, 0, 255).astype(np.uint8)
+    patches = [image[ring_box(layout, i)].copy() for i in range(len(layout.ring_x))]
+    water = _color(theme.water_color)
+    for cx, cy in zip(layout.ring_x, layout.ring_y, strict=True):
+        color = RING_COLOR * (1 - WATER_ALPHA) + WATER_ALPHA * water if cy > layout.water_y else RING_COLOR
+        _draw_ring(image, cx, cy, color)
+    return image, patches
+
+
+def ring_box(layout: Layout, i: int) -> tuple[slice, slice]:
+    """The image region that ring ``i`` covers."""
+    cx, cy, r = layout.ring_x[i], layout.ring_y[i], RING_RADIUS
+    return slice(max(cy - r, 0), max(cy + r, 0)), slice(cx - r, cx + r)
 
 
 def _sprite(rows: list[str], palette: dict[str, tuple[int, int, int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -233,41 +243,36 @@ def camera_x(layout: Layout, x: float) -> int:
 class Renderer:
     """This env's copy of a level image; makes frames from a :class:`PlayerState`."""
 
-    def __init__(self, layout: Layout, theme: Theme, base: np.ndarray, pristine: np.ndarray) -> None:
+    def __init__(self, layout: Layout, theme: Theme, image: np.ndarray, ring_patches: list[np.ndarray]) -> None:
         self._layout = layout
-        self._base = base  # no rings (read-only, shared between envs of a process)
-        self._pristine = pristine  # with rings (read-only, shared)
-        self._canvas = pristine.copy()  # with the rings not yet collected in this episode
+        self._image = image  # with every ring (read-only, shared between the envs of a process)
+        self._ring_patches = ring_patches  # what lies under each ring (read-only, shared)
+        self._canvas = image.copy()  # without the rings collected in this episode
         self._erased = 0  # ring bits erased from the canvas
         self._sprites = Sprites(theme)
-
-    def _ring_box(self, i: int) -> tuple[slice, slice]:
-        cx, cy, r = self._layout.ring_x[i], self._layout.ring_y[i], RING_RADIUS
-        return slice(max(cy - r, 0), max(cy + r, 0)), slice(cx - r, cx + r)
 
     def reset(self) -> None:
         """Put every erased ring back."""
         mask, i = self._erased, 0
         while mask:
             if mask & 1:
-                box = self._ring_box(i)
-                self._canvas[box] = self._pristine[box]
+                box = ring_box(self._layout, i)
+                self._canvas[box] = self._image[box]
             mask >>= 1
             i += 1
         self._erased = 0
 
     def frame(self, st: PlayerState) -> np.ndarray:
         """A new (224, 320, 3) uint8 array showing ``st`` (never a view of internal buffers)."""
+        layout = self._layout
         new = st.ring_mask & ~self._erased
         i = 0
         while new:
             if new & 1:
-                box = self._ring_box(i)
-                self._canvas[box] = self._base[box]
+                self._canvas[ring_box(layout, i)] = self._ring_patches[i]
             new >>= 1
             i += 1
         self._erased = st.ring_mask
-        layout = self._layout
         sx = camera_x(layout, st.x)
         out = self._canvas[:, sx : sx + SCREEN_WIDTH].copy()
         el = layout.enemy_left

@@ -186,7 +186,7 @@ _SPECS = [
           Theme((240, 130, 60), (250, 220, 150), "mountains", (160, 110, 90), (120, 80, 70),
                 (120, 200, 40), (150, 90, 50), (110, 60, 30), "noise", enemy_color=(70, 70, 230)),
           roughness_px=16.0, ramp_rise_px=(56, 88),
-          obstacle_weights=_weights(wall=2, drop=3, pit=3, spikes=1, enemy=2, ramp=4)),
+          obstacle_weights=_weights(wall=3, drop=2, pit=3, spikes=2, enemy=3, ramp=3)),
     _spec(S2, "MysticCaveZone", 11,
           Theme((20, 30, 20), (60, 70, 40), "mountains", (50, 80, 50), (30, 50, 30),
                 (140, 100, 60), (100, 80, 120), (70, 50, 90), "diagonal", enemy_color=(240, 200, 60)),

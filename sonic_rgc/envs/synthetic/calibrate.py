@@ -1,0 +1,132 @@
+"""Difficulty calibration: the contest return of simple policies and of the solver on each level.
+
+``python -m sonic_rgc.envs.synthetic.calibrate [--levels GAME:STATE ...] [--csv FILE ...]`` plays, at
+the agent's level (the contest's 7 actions, 4 frames each, 4,500 steps, no sticky actions): a uniform
+random policy (mean over seeds), "hold RIGHT", "RIGHT with a jump every k steps" and the solver's plan,
+and prints a markdown table of contest returns (progress 9000 + time bonus up to 1000). Each ``--csv``
+file (columns ``game,state``, like the contest's split files) adds a row with its levels' means.
+Without levels, every state of Sonic 1 and Sonic 2 is played, grouped by game and zone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import random
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from sonic_rgc.envs.synthetic import physics
+from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, B, FRAME_SKIP, RIGHT
+from sonic_rgc.envs.synthetic.env import ContestReward, load_level
+from sonic_rgc.envs.synthetic.layout import Layout
+from sonic_rgc.envs.synthetic.levels import GAMES, canonical_game, game_states, resolve_level
+from sonic_rgc.envs.synthetic.solver import MAX_AGENT_STEPS, solve
+from sonic_rgc.errors import LevelError
+
+Policy = Callable[[int], int]  # agent step -> action index
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode's contest return and length."""
+
+    contest_return: float
+    agent_steps: int
+    completed: bool
+
+
+def play(layout: Layout, policy: Policy, max_agent_steps: int = MAX_AGENT_STEPS) -> Episode:
+    """Run ``policy`` on the physics alone (no frames): what SyntheticSonicEnv's rewards would sum to."""
+    st = physics.new_player(layout)
+    reward = ContestReward(st.x, layout.goal_x)
+    total = 0.0
+    for t in range(max_agent_steps):
+        bits = ACTION_BITS[policy(t)]
+        for _ in range(FRAME_SKIP):
+            physics.step(layout, st, bits)
+            r, done = reward.update(st.x, st.frame)
+            total += r
+            if done or st.dead:
+                return Episode(total, t + 1, done)
+    return Episode(total, max_agent_steps, False)
+
+
+def random_policy(seed: int) -> Policy:
+    rng = random.Random(seed)
+    return lambda _t: rng.randrange(len(ACTION_BITS))
+
+
+def jump_every(k: int) -> Policy:
+    """RIGHT, with a one-step [B] every k-th agent step."""
+    return lambda t: B if t % k == k - 1 else RIGHT
+
+
+def calibrate_level(game: str, state: str, jump_periods: Sequence[int], random_seeds: int) -> dict[str, float]:
+    """Contest returns of every policy on one level (random: mean over ``random_seeds`` seeds)."""
+    layout = load_level(game, state).layout
+    row = {
+        "random": sum(play(layout, random_policy(s)).contest_return for s in range(random_seeds)) / random_seeds,
+        "right": play(layout, lambda _t: RIGHT).contest_return,
+    }
+    for k in jump_periods:
+        row[f"jump{k}"] = play(layout, jump_every(k)).contest_return
+    plan = solve(layout)
+    episode = play(layout, lambda t: plan.actions[t], len(plan.actions))
+    row["solver"] = episode.contest_return
+    row["solver_steps"] = float(episode.agent_steps)
+    return row
+
+
+def _read_csv(path: str) -> list[tuple[str, str]]:
+    try:
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f)]
+    except OSError as e:
+        raise LevelError(f"cannot read level list {path!r}: {e}") from e
+    if rows and not {"game", "state"} <= set(rows[0]):
+        raise LevelError(f"{path}: need columns 'game,state' (the contest's split file format)")
+    return [(r["game"], r["state"]) for r in rows]
+
+
+def _parse_level(text: str) -> tuple[str, str]:
+    game, sep, state = text.partition(":")
+    if not sep:
+        raise LevelError(f"--levels {text!r}: write GAME:STATE, e.g. SonicTheHedgehog-Genesis:GreenHillZone.Act1")
+    return game, state
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the calibration table (markdown) for the chosen levels."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--levels", nargs="*", default=[], help="GAME:STATE pairs (default: all states)")
+    parser.add_argument("--csv", nargs="*", default=[], help="level lists (game,state); adds mean rows")
+    parser.add_argument("--jump-every", type=int, nargs="*", default=[5, 10, 20], help="k of 'jump every k'")
+    parser.add_argument("--random-seeds", type=int, default=5, help="episodes of the random policy per level")
+    args = parser.parse_args(argv)
+    groups = {path: _read_csv(path) for path in args.csv}
+    levels = [_parse_level(t) for t in args.levels]
+    levels += [lv for rows in groups.values() for lv in rows]
+    if not levels:
+        levels = [(g, s) for g in GAMES for s in game_states(g)]
+    levels = list(dict.fromkeys((canonical_game(g), s) for g, s in levels))
+    for g, s in levels:
+        resolve_level(g, s)
+    rows = {lv: calibrate_level(*lv, args.jump_every, args.random_seeds) for lv in levels}
+    columns = list(next(iter(rows.values())))
+    print("| game | level | " + " | ".join(columns) + " |")
+    print("|---|---|" + "---|" * len(columns))
+    for (g, s), row in rows.items():
+        print(f"| {g.removesuffix('-Genesis')} | {s} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |")
+    for path, members in groups.items():
+        chosen = [rows[(canonical_game(g), s)] for g, s in members]
+        means = [sum(r[c] for r in chosen) / len(chosen) for c in columns]
+        print(f"| mean | {path} ({len(chosen)}) | " + " | ".join(f"{v:.0f}" for v in means) + " |")
+    beaten = [f"{g}:{s}" for (g, s), row in rows.items() if row["right"] >= 9000]
+    print(f"\nlevels beaten by holding RIGHT: {len(beaten)} {beaten if beaten else ''}")
+
+
+if __name__ == "__main__":
+    from sonic_rgc.cli import guarded
+
+    guarded(main)
