@@ -17,7 +17,18 @@ from sonic_rgc.errors import LevelError
 
 S1 = "SonicTheHedgehog-Genesis"
 S2 = "SonicTheHedgehog2-Genesis"
-INFO_KEYS = {"x", "y", "screen_x", "screen_x_end", "lives", "rings", "score", "zone", "act", "level_end_bonus"}
+INFO_KEYS = {
+    "x",
+    "y",
+    "screen_x",
+    "screen_x_end",
+    "lives",
+    "rings",
+    "score",
+    "zone",
+    "act",
+    "level_end_bonus",
+}
 
 
 def _run(env: SyntheticSonicEnv, actions: list[int]) -> tuple[list[np.ndarray], list[float], dict]:
@@ -69,9 +80,9 @@ def test_completed_level_returns_9000_plus_time_bonus_and_ends() -> None:
     assert env.player.won and info["level_end_bonus"] > 0
     assert sum(rewards) == pytest.approx(expected, abs=1e-6)
     assert len(frames) == frame_count  # terminated on the frame the goal was reached
-    assert play(env.level.layout, lambda t: plan.actions[t], len(plan.actions)).contest_return == pytest.approx(
-        sum(rewards)
-    )
+    assert play(
+        env.level.layout, lambda t: plan.actions[t], len(plan.actions)
+    ).contest_return == pytest.approx(sum(rewards))
 
 
 def test_losing_a_life_ends_the_episode() -> None:
@@ -130,7 +141,7 @@ def test_zones_differ_in_colour_statistics_more_than_acts_of_a_zone() -> None:
 
 def test_unknown_names_raise_level_error_with_suggestions() -> None:
     env = SyntheticSonicEnv(S1, "GreenHillZone.Act1")
-    with pytest.raises(LevelError, match="GreenHillZone.Act3"):
+    with pytest.raises(LevelError, match=r"GreenHillZone\.Act3"):
         env.load_state("GreenHilZone.Act3")
     with pytest.raises(LevelError, match="SonicTheHedgehog2-Genesis"):
         SyntheticSonicEnv("SonicTheHedgehog2-Genesiss", "HillTopZone.Act1")

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from sonic_rgc.envs.synthetic import physics
-from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, B, FRAME_SKIP, RIGHT
+from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, FRAME_SKIP, RIGHT, B
 from sonic_rgc.envs.synthetic.env import ContestReward, load_level
 from sonic_rgc.envs.synthetic.layout import Layout
 from sonic_rgc.envs.synthetic.levels import GAMES, canonical_game, game_states, resolve_level
@@ -62,11 +62,14 @@ def jump_every(k: int) -> Policy:
     return lambda t: B if t % k == k - 1 else RIGHT
 
 
-def calibrate_level(game: str, state: str, jump_periods: Sequence[int], random_seeds: int) -> dict[str, float]:
+def calibrate_level(
+    game: str, state: str, jump_periods: Sequence[int], random_seeds: int
+) -> dict[str, float]:
     """Contest returns of every policy on one level (random: mean over ``random_seeds`` seeds)."""
     layout = load_level(game, state).layout
     row = {
-        "random": sum(play(layout, random_policy(s)).contest_return for s in range(random_seeds)) / random_seeds,
+        "random": sum(play(layout, random_policy(s)).contest_return for s in range(random_seeds))
+        / random_seeds,
         "right": play(layout, lambda _t: RIGHT).contest_return,
     }
     for k in jump_periods:
@@ -92,7 +95,9 @@ def _read_csv(path: str) -> list[tuple[str, str]]:
 def _parse_level(text: str) -> tuple[str, str]:
     game, sep, state = text.partition(":")
     if not sep:
-        raise LevelError(f"--levels {text!r}: write GAME:STATE, e.g. SonicTheHedgehog-Genesis:GreenHillZone.Act1")
+        raise LevelError(
+            f"--levels {text!r}: write GAME:STATE, e.g. SonicTheHedgehog-Genesis:GreenHillZone.Act1"
+        )
     return game, state
 
 
@@ -117,7 +122,9 @@ def main(argv: list[str] | None = None) -> None:
     print("| game | level | " + " | ".join(columns) + " |")
     print("|---|---|" + "---|" * len(columns))
     for (g, s), row in rows.items():
-        print(f"| {g.removesuffix('-Genesis')} | {s} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |")
+        print(
+            f"| {g.removesuffix('-Genesis')} | {s} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |"
+        )
     for path, members in groups.items():
         chosen = [rows[(canonical_game(g), s)] for g, s in members]
         means = [sum(r[c] for r in chosen) / len(chosen) for c in columns]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -95,7 +95,7 @@ class ContestReward:
 class SyntheticSonicEnv(gym.Env):
     """A procedurally generated Sonic-like level for any (game, state) of the Sonic integrations."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 60}
 
     def __init__(self, game: str, state: str, render_mode: str | None = None) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -127,7 +127,9 @@ class SyntheticSonicEnv(gym.Env):
     def _start(self) -> None:
         layout = self._level.layout
         if getattr(self, "_renderer_level", None) is not self._level:
-            self._renderer = Renderer(layout, self._level.name.spec.theme, self._level.image, self._level.ring_patches)
+            self._renderer = Renderer(
+                layout, self._level.name.spec.theme, self._level.image, self._level.ring_patches
+            )
             self._renderer_level = self._level
         else:
             self._renderer.reset()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from sonic_rgc.envs.synthetic.zones import ZONES, ZoneSpec
 from sonic_rgc.errors import LevelError
@@ -46,7 +46,7 @@ def canonical_game(game: str) -> str:
     return name
 
 
-@lru_cache(maxsize=None)
+@cache
 def game_states(game: str) -> tuple[str, ...]:
     """The states of the game's stable-retro integration, sorted (``game`` with or without -v0)."""
     import stable_retro.data

@@ -243,7 +243,9 @@ def camera_x(layout: Layout, x: float) -> int:
 class Renderer:
     """This env's copy of a level image; makes frames from a :class:`PlayerState`."""
 
-    def __init__(self, layout: Layout, theme: Theme, image: np.ndarray, ring_patches: list[np.ndarray]) -> None:
+    def __init__(
+        self, layout: Layout, theme: Theme, image: np.ndarray, ring_patches: list[np.ndarray]
+    ) -> None:
         self._layout = layout
         self._image = image  # with every ring (read-only, shared between the envs of a process)
         self._ring_patches = ring_patches  # what lies under each ring (read-only, shared)

@@ -15,13 +15,13 @@ from dataclasses import dataclass
 from sonic_rgc.envs.synthetic import physics
 from sonic_rgc.envs.synthetic.contest_actions import (
     ACTION_BITS,
-    B,
     DOWN,
     DOWN_B,
     FRAME_SKIP,
     LEFT,
     RIGHT,
     RIGHT_DOWN,
+    B,
 )
 from sonic_rgc.envs.synthetic.layout import Layout
 from sonic_rgc.errors import SonicRgcError
