@@ -32,3 +32,15 @@ def test_solver_reports_an_impossible_budget() -> None:
     layout = load_level(GAMES[0], "GreenHillZone.Act1").layout
     with pytest.raises(SolverError, match="no path"):
         solve(layout, max_expansions=5)
+
+
+def test_calibrate_prints_a_row_per_level_and_split_means(tmp_path, capsys) -> None:
+    from sonic_rgc.envs.synthetic.calibrate import main
+
+    split = tmp_path / "split.csv"
+    split.write_text("game,state\nSonicTheHedgehog-Genesis-v0,GreenHillZone.Act1\n")
+    main(["--csv", str(split), "--random-seeds", "1", "--jump-every", "5"])
+    out = capsys.readouterr().out
+    assert "| SonicTheHedgehog | GreenHillZone.Act1 |" in out
+    assert f"| mean | {split} (1) |" in out
+    assert "levels beaten by holding RIGHT: 0" in out
