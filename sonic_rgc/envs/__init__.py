@@ -111,4 +111,18 @@ def make_env(
     return wrap_contest(make_raw_env(level, backend), level, seed, opts)
 
 
-__all__ = ["BACKENDS", "EnvOptions", "make_env", "make_raw_env", "wrap_contest"]
+@dataclass(frozen=True)
+class EnvFactory:
+    """Picklable ``(level, seed) -> env`` for :class:`~sonic_rgc.envs.vector.EnvWorkers`: ``make_env``
+    with a fixed backend and options."""
+
+    backend: str
+    """``retro`` or ``synthetic``."""
+    options: EnvOptions = dataclasses.field(default_factory=EnvOptions)
+    """Preprocessing options of every env it builds."""
+
+    def __call__(self, level: Level, seed: int) -> gym.Env:
+        return make_env(level, backend=self.backend, seed=seed, options=self.options)
+
+
+__all__ = ["BACKENDS", "EnvFactory", "EnvOptions", "make_env", "make_raw_env", "wrap_contest"]
