@@ -1,0 +1,94 @@
+"""The training run's configuration: one documented dataclass, saved resolved in every run directory."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from rainbow.config import RainbowConfig
+from sonic_rgc.envs import EnvOptions
+
+from sonic_rgc.errors import ConfigError
+
+Backend = Literal["auto", "retro", "synthetic"]
+
+
+@dataclass
+class TrainConfig:
+    """Everything that decides a training run (the CLI mirrors these fields)."""
+
+    split: str = "sonic1-split1"
+    """Split name (a file in ``splits/``, e.g. ``sonic1-split1``) or a path to a split CSV."""
+    curriculum: str = "rgc"
+    """Which curriculum picks the training levels: ``joint``, ``epopt`` or ``rgc``."""
+    curriculum_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the curriculum (fields of its options dataclass); unset fields take its defaults."""
+    backend: Backend = "auto"
+    """``retro`` (the real games; needs the ROMs), ``synthetic`` (the procedural stand-in), or ``auto``:
+    retro when the split's game ROM is imported, else synthetic (the choice is printed and recorded)."""
+    preset: str = "cpu"
+    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel`` or ``cpu``."""
+    rainbow: RainbowConfig = field(default_factory=RainbowConfig)
+    """The resolved Rainbow hyperparameters (the preset with any overrides applied)."""
+    env: EnvOptions = field(default_factory=EnvOptions)
+    """Preprocessing options (backtracking, reward scale, sticky actions, time limit)."""
+    total_steps: int = 200_000
+    """Training budget in agent steps of training episodes, summed over all environments."""
+    charge_eval_steps: bool = False
+    """If set, the agent steps of curriculum evaluation episodes (RgC) also count against
+    ``total_steps``; by default they are counted and logged apart, as the paper reports them."""
+    num_envs: int = 2
+    """Parallel environments, one subprocess each (stable-retro allows one emulator per process)."""
+    seed: int = 0
+    """The one seed that derives every generator: torch, numpy, curriculum, env workers."""
+    device: str = "auto"
+    """Torch device: ``auto`` (CUDA when present, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
+    checkpoint_interval_steps: int = 50_000
+    """Write a checkpoint after about this many training agent steps (and always at the end)."""
+    keep_checkpoints: int = 2
+    """How many periodic checkpoints to keep on disk (the newest ones); the final one is always kept."""
+    save_replay: bool = False
+    """Put the replay buffer into checkpoints (large: about 7 KB per transition). Without it, a
+    resumed run refills the replay from scratch (and says so)."""
+    log_interval_steps: int = 2_000
+    """TensorBoard scalars (losses, rates, replay size, curriculum probabilities) every this many
+    training agent steps; episode returns are logged as they end."""
+    heatmap_interval_steps: int = 25_000
+    """Curriculum heat-map image in TensorBoard every this many training agent steps."""
+
+    def validate(self) -> TrainConfig:
+        """Check ranges; raises ConfigError naming the option."""
+        positive = ("total_steps", "num_envs", "checkpoint_interval_steps", "keep_checkpoints")
+        for name in (*positive, "log_interval_steps", "heatmap_interval_steps"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+        if self.seed < 0:
+            raise ConfigError(f"--seed must be a non-negative integer, got {self.seed}")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (what ``config.json`` holds)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Rebuild a config from :meth:`to_dict` output (as read back from ``config.json``)."""
+        data = dict(data)
+        try:
+            data["rainbow"] = RainbowConfig(**data.get("rainbow", {}))
+            data["env"] = EnvOptions(**data.get("env", {}))
+            known = {f.name for f in dataclasses.fields(cls)}
+            unknown = sorted(set(data) - known)
+            if unknown:
+                raise ConfigError(f"config.json has unknown fields {unknown}; was it written by sonic-rgc?")
+            return cls(**data)
+        except TypeError as exc:
+            raise ConfigError(f"config.json does not describe a sonic-rgc run: {exc}") from exc
+
+
+def default_run_dir(config: TrainConfig, root: Path = Path("runs")) -> Path:
+    """``runs/<split>-<curriculum>-s<seed>``: the run directory when none is given."""
+    return root / f"{Path(config.split).stem}-{config.curriculum}-s{config.seed}"

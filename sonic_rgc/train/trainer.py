@@ -1,0 +1,382 @@
+"""A training run end to end: run directory, agent, curriculum, workers, logs, checkpoints, resume.
+
+``train(config, run_dir, force=...)`` starts a run; ``resume(run_dir)`` continues one from its
+newest checkpoint. Both return the run directory. See :mod:`sonic_rgc.train.loop` for the loop
+itself and :mod:`sonic_rgc.train.rundir` for what a run directory holds.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rainbow.agent import RainbowAgent, resolve_device
+from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
+from sonic_rgc.curricula.registry import make_curriculum, make_options
+from sonic_rgc.envs import EnvFactory
+from sonic_rgc.envs.retro import rom_available
+from sonic_rgc.envs.vector import EnvWorkers
+from sonic_rgc.levels import Level, Split, load_split
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
+from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
+from sonic_rgc.train.config import TrainConfig, default_run_dir
+from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
+from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
+from sonic_rgc.train.metadata import run_metadata
+from sonic_rgc.train.records import CsvRecord, read_csv
+from sonic_rgc.train.rundir import (
+    CURRICULUM_COLUMNS,
+    EPISODE_COLUMNS,
+    RunDir,
+    create_run_dir,
+    write_static_files,
+)
+
+NUM_ACTIONS = 7
+"""The contest's SonicDiscretizer action count."""
+
+
+def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
+    """The backend to use and why: ``auto`` picks retro when every game of the split has its ROM."""
+    if requested in ("retro", "synthetic"):
+        return requested, f"--backend {requested} was requested"
+    if requested != "auto":
+        raise ConfigError(f"--backend must be auto, retro or synthetic, got {requested!r}")
+    missing = [game for game in split.games if not rom_available(game)]
+    if missing:
+        return (
+            "synthetic",
+            f"auto: no ROM imported for {', '.join(missing)}, so the synthetic stand-in is used",
+        )
+    return "retro", f"auto: the ROM of {', '.join(split.games)} is imported"
+
+
+def seeds_for(seed: int) -> dict[str, int]:
+    """Independent sub-seeds of the run seed, one per consumer."""
+    agent, curriculum, workers = np.random.SeedSequence(seed).generate_state(3)
+    return {"agent": int(agent), "curriculum": int(curriculum), "workers": int(workers)}
+
+
+def level_task_space(split: Split) -> TaskSpace:
+    """The curriculum's task space: one variable, ``level``, whose arms are the training levels."""
+    return TaskSpace({"level": list(split.train)})
+
+
+def resolve_config(config: TrainConfig, split: Split) -> TrainConfig:
+    """Fill in what the user left to defaults: resolved backend and curriculum options."""
+    backend, _ = resolve_backend(config.backend, split)
+    options = dataclasses.asdict(make_options(config.curriculum, config.curriculum_options or None))
+    return dataclasses.replace(config, backend=backend, curriculum_options=options).validate()
+
+
+def _split_csv(split: Split) -> str:
+    rows = ["game,state,set"]
+    rows += [f"{lvl.game},{lvl.state},train" for lvl in split.train]
+    rows += [f"{lvl.game},{lvl.state},test" for lvl in split.test]
+    return "\n".join(rows) + "\n"
+
+
+class Run:
+    """The objects of one run and the hooks that log and checkpoint it."""
+
+    def __init__(self, config: TrainConfig, run: RunDir, split: Split, *, quiet: bool | None = None) -> None:
+        self.config = config
+        self.run = run
+        self.split = split
+        seeds = seeds_for(config.seed)
+        self.device = resolve_device(config.device)
+        self.task_space = level_task_space(split)
+        self.curriculum: Curriculum = make_curriculum(
+            config.curriculum,
+            self.task_space,
+            seeds["curriculum"],
+            make_options(config.curriculum, config.curriculum_options),
+        )
+        obs_shape = (config.env.frame_stack, 84, 84)
+        self.agent = RainbowAgent(
+            config.rainbow, NUM_ACTIONS, obs_shape, device=self.device, seed=seeds["agent"]
+        )
+        self.worker_seed = seeds["workers"]
+        self.counters = Counters()
+        self.next_checkpoint_step = config.checkpoint_interval_steps
+        self.elapsed_s = 0.0
+        self.quiet = (not sys.stderr.isatty()) if quiet is None else quiet
+        self.level_names = [lvl.state for lvl in split.train]
+        self.heat_steps: list[int] = []
+        self.heat_probs: list[np.ndarray] = []
+        self.recent_returns: collections.deque[float] = collections.deque(maxlen=20)
+        self._metrics: list[dict[str, float]] = []
+        self._last_log_step = 0
+        self._last_heat_step = 0
+        self._rate_mark = (time.perf_counter(), 0)
+
+    # --- resume ---------------------------------------------------------------------------------
+    def restore(self, checkpoint: dict[str, Any]) -> None:
+        """Load agent, curriculum, counters and records from a checkpoint dict."""
+        try:
+            self.agent.load_state_dict(checkpoint["agent"])
+            self.curriculum.load_state_dict(checkpoint["curriculum"])
+            self.counters = Counters(**checkpoint["counters"])
+            self.next_checkpoint_step = int(checkpoint["next_checkpoint_step"])
+            self.elapsed_s = float(checkpoint["elapsed_s"])
+            records = checkpoint["records"]
+        except (KeyError, TypeError, RuntimeError) as exc:
+            raise CheckpointError(f"checkpoint is incomplete or from another kind of run ({exc!r})") from exc
+        CsvRecord.truncate(self.run.episodes, int(records["episodes_bytes"]))
+        CsvRecord.truncate(self.run.curriculum, int(records["curriculum_bytes"]))
+        if "replay" not in checkpoint["agent"]:
+            self.say(
+                "the checkpoint holds no replay (train with --save-replay to include it): "
+                "the replay refills from scratch"
+            )
+        self._last_log_step = self._last_heat_step = self.counters.train_steps
+        self._reload_heatmap()
+
+    def _reload_heatmap(self) -> None:
+        if not self.run.curriculum.exists():
+            return
+        by_step: dict[int, dict[str, float]] = collections.defaultdict(dict)
+        for row in read_csv(self.run.curriculum):
+            by_step[int(row["step"])][row["value"]] = float(row["probability"])
+        for step in sorted(by_step):
+            self.heat_steps.append(step)
+            self.heat_probs.append(np.array([by_step[step].get(name, np.nan) for name in self.level_names]))
+
+    # --- output ---------------------------------------------------------------------------------
+    def say(self, message: str) -> None:
+        """A line for the user (stderr; kept out of the way of the progress bar)."""
+        tqdm.write(f"[train] {message}", file=sys.stderr)
+
+    def open_outputs(self) -> None:
+        self.episodes = CsvRecord(self.run.episodes, EPISODE_COLUMNS)
+        self.curriculum_log = CsvRecord(self.run.curriculum, CURRICULUM_COLUMNS)
+        self.writer = SummaryWriter(str(self.run.tensorboard), purge_step=self.counters.train_steps or None)
+        self.bar = tqdm(
+            total=self.config.total_steps,
+            initial=min(self.counters.train_steps, self.config.total_steps),
+            unit="step",
+            dynamic_ncols=True,
+            disable=self.quiet,
+            desc=f"{self.config.curriculum}",
+        )
+
+    def close_outputs(self) -> None:
+        self.bar.close()
+        self.writer.close()
+        self.episodes.close()
+        self.curriculum_log.close()
+
+    # --- hooks ----------------------------------------------------------------------------------
+    def on_episode(self, finished: FinishedEpisode) -> None:
+        ep = finished.episode
+        self.episodes.append(
+            {
+                "step": finished.step,
+                "eval_step": finished.eval_step,
+                "wall_time_s": round(self.elapsed_s + self._since_start(), 3),
+                "kind": ep.phase,
+                "level": str(ep.level),
+                "return": finished.contest_return,
+                "length": finished.length_steps,
+                "round": ep.round_id,
+                "kept": "" if finished.kept is None else int(finished.kept),
+            }
+        )
+        self.writer.add_scalar(f"episode/{ep.phase}_return", finished.contest_return, finished.step)
+        self.writer.add_scalar(f"return_{ep.phase}/{ep.level.state}", finished.contest_return, finished.step)
+        self.writer.add_scalar(f"episode/{ep.phase}_length", finished.length_steps, finished.step)
+        if ep.is_train:
+            self.recent_returns.append(finished.contest_return)
+
+    def on_round(self, outcome: RoundOutcome) -> None:
+        for key, value in self.curriculum.metrics().items():
+            self.writer.add_scalar(f"curriculum/{key}", value, self.counters.train_steps)
+
+    def on_iteration(self, train_steps: int, metrics: list[dict[str, float]]) -> None:
+        self._metrics.extend(metrics)
+        self.bar.update(train_steps)
+        step = self.counters.train_steps
+        if step - self._last_log_step >= self.config.log_interval_steps:
+            self._log_scalars(step)
+        if step - self._last_heat_step >= self.config.heatmap_interval_steps:
+            self._log_heatmap(step)
+
+    def _log_scalars(self, step: int) -> None:
+        now = time.perf_counter()
+        mark_time, mark_steps = self._rate_mark
+        rate = (step - mark_steps) / max(now - mark_time, 1e-9)
+        self._rate_mark = (now, step)
+        self._last_log_step = step
+        w = self.writer
+        w.add_scalar("perf/steps_per_s", rate, step)
+        w.add_scalar("perf/frames_per_s", rate * self.config.env.frames_per_step, step)
+        w.add_scalar("steps/eval_steps", self.counters.eval_steps, step)
+        w.add_scalar("steps/frames", step * self.config.env.frames_per_step, step)
+        w.add_scalar("replay/size", len(self.agent.replay), step)
+        w.add_scalar("agent/updates", self.agent.updates, step)
+        for key in sorted({k for m in self._metrics for k in m}):
+            values = [m[key] for m in self._metrics if key in m]
+            w.add_scalar(f"loss/{key}", float(np.mean(values)), step)
+        self._metrics.clear()
+        for variable, probs in self.curriculum.probabilities().items():
+            for value, p in zip(self.task_space.values(variable), probs, strict=True):
+                name = value.state if isinstance(value, Level) else str(value)
+                w.add_scalar(f"curriculum_p/{name}", float(p), step)
+                self.curriculum_log.append(
+                    {"step": step, "variable": variable, "value": name, "probability": float(p)}
+                )
+            if variable == "level":
+                self.heat_steps.append(step)
+                self.heat_probs.append(np.asarray(probs, dtype=float))
+        recent = f"{np.mean(self.recent_returns):.0f}" if self.recent_returns else "-"
+        self.bar.set_postfix_str(f"{rate:.0f} steps/s, return {recent}")
+
+    def _log_heatmap(self, step: int) -> None:
+        self._last_heat_step = step
+        if len(self.heat_steps) < 2:
+            return
+        fig = heatmap_figure(
+            self.heat_steps, self.level_names, np.stack(self.heat_probs), self.config.curriculum
+        )
+        self.writer.add_image("curriculum/heatmap", figure_to_rgb(fig), step, dataformats="HWC")
+
+    # --- checkpoints ----------------------------------------------------------------------------
+    def checkpoint_due(self) -> bool:
+        return self.counters.train_steps >= self.next_checkpoint_step
+
+    def save(self, final: bool = False) -> Path:
+        """Write a checkpoint (atomically) and prune old periodic ones."""
+        self.episodes.sync()
+        self.curriculum_log.sync()
+        self.writer.flush()
+        step = self.counters.train_steps
+        if not final:
+            while self.next_checkpoint_step <= step:
+                self.next_checkpoint_step += self.config.checkpoint_interval_steps
+        path = self.run.final_checkpoint if final else self.run.periodic_checkpoint(step)
+        save_checkpoint(
+            path,
+            {
+                "config": self.config.to_dict(),
+                "agent": self.agent.state_dict(include_replay=self.config.save_replay),
+                "curriculum": self.curriculum.state_dict(),
+                "counters": dataclasses.asdict(self.counters),
+                "next_checkpoint_step": self.next_checkpoint_step,
+                "elapsed_s": self.elapsed_s + self._since_start(),
+                "records": {
+                    "episodes_bytes": self.episodes.size_bytes(),
+                    "curriculum_bytes": self.curriculum_log.size_bytes(),
+                },
+            },
+        )
+        for old in self.run.periodic_checkpoints()[: -self.config.keep_checkpoints]:
+            old.unlink(missing_ok=True)
+        return path
+
+    def _since_start(self) -> float:
+        return time.perf_counter() - self._started
+
+    # --- the run --------------------------------------------------------------------------------
+    def execute(self) -> None:
+        """Train to the budget, then write the final checkpoint and the DONE marker."""
+        self._started = time.perf_counter()
+        self.open_outputs()
+        factory = EnvFactory(backend=self.config.backend, options=self.config.env)
+        try:
+            with EnvWorkers(factory, self.config.num_envs, self.worker_seed) as workers:
+                loop = TrainingLoop(
+                    agent=self.agent,
+                    curriculum=self.curriculum,
+                    workers=workers,
+                    counters=self.counters,
+                    total_steps=self.config.total_steps,
+                    charge_eval_steps=self.config.charge_eval_steps,
+                    level_of=lambda task: task["level"],
+                    hooks=LoopHooks(
+                        on_episode=self.on_episode,
+                        on_iteration=self.on_iteration,
+                        checkpoint_due=self.checkpoint_due,
+                        save_checkpoint=self.save,
+                        on_round=self.on_round,
+                    ),
+                )
+                loop.run()
+            self._log_scalars(self.counters.train_steps)
+            self._log_heatmap(self.counters.train_steps)
+            self.save(final=True)
+            self.run.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
+        finally:
+            self.close_outputs()
+        self.say(
+            f"done: {self.counters.train_steps} training steps, {self.counters.eval_steps} evaluation "
+            f"steps, {self.counters.train_episodes} training episodes, {self.agent.updates} updates "
+            f"-> {self.run.root}"
+        )
+
+
+def train(
+    config: TrainConfig, run_dir: Path | None = None, *, force: bool = False, quiet: bool | None = None
+) -> RunDir:
+    """Start a new run of ``config`` in ``run_dir`` (default ``runs/<split>-<curriculum>-s<seed>``)."""
+    config = config.validate()
+    split = load_split(config.split)
+    backend, reason = resolve_backend(config.backend, split)
+    resolved = resolve_config(config, split)
+    device = resolve_device(config.device)
+    run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config)
+    run = create_run_dir(run_dir, force=force)
+    metadata = run_metadata(
+        backend=backend,
+        backend_requested=config.backend,
+        backend_reason=reason,
+        device=str(device),
+        torch_threads=torch.get_num_threads(),
+        cpu_count=os.cpu_count(),
+    )
+    write_static_files(run, resolved.to_dict(), _split_csv(split), metadata)
+    session = Run(resolved, run, split, quiet=quiet)
+    session.say(f"backend {backend} ({reason}); device {device}; run directory {run.root}")
+    session.execute()
+    return run
+
+
+def resume(run_dir: Path, *, quiet: bool | None = None) -> RunDir:
+    """Continue the run in ``run_dir`` from its newest checkpoint (or from the start if it has none)."""
+    run = RunDir(Path(run_dir))
+    config = TrainConfig.from_dict(run.read_config())
+    if run.is_done():
+        tqdm.write(
+            f"[train] {run.root} already finished ({config.total_steps} steps); nothing to do",
+            file=sys.stderr,
+        )
+        return run
+    split = load_split(run.split)
+    session = Run(config, run, split, quiet=quiet)
+    latest = run.latest_checkpoint()
+    if latest is None:
+        session.say(f"no checkpoint in {run.root} yet: starting the run over")
+        CsvRecord.truncate(run.episodes, 0)
+        CsvRecord.truncate(run.curriculum, 0)
+        shutil.rmtree(run.tensorboard, ignore_errors=True)
+    else:
+        checkpoint = load_checkpoint(latest)
+        if checkpoint.get("config") != config.to_dict():
+            raise CheckpointError(
+                f"checkpoint {latest} was written by a run with another configuration than {run.config}; "
+                "it does not belong to this run directory"
+            )
+        session.restore(checkpoint)
+        session.say(f"resuming from {latest.name} at step {session.counters.train_steps}")
+    session.execute()
+    return run
