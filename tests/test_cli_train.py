@@ -1,0 +1,200 @@
+"""Smoke tests of scripts/train.py and scripts/evaluate.py as a user runs them (real subprocesses).
+
+Synthetic backend, tiny budgets, short episodes (``--env.time-limit-steps``) so each run takes
+seconds; the full-length behaviour is the same code.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+TRAIN = [sys.executable, str(REPO / "scripts" / "train.py")]
+EVALUATE = [sys.executable, str(REPO / "scripts" / "evaluate.py")]
+
+SMALL = [
+    "--split", "sonic1-split1",
+    "--backend", "synthetic",
+    "--num-envs", "2",
+    "--env.time-limit-steps", "60",
+    "--rainbow.learning-starts-steps", "100",
+    "--rainbow.replay-capacity", "5000",
+    "--rainbow.hidden-size", "64",
+    "--log-interval-steps", "100",
+    "--heatmap-interval-steps", "200",
+    "--quiet",
+]  # fmt: skip
+
+
+def run(cmd: list[str], timeout: float = 240) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def checkpoint(path: Path) -> dict:
+    return torch.load(path, weights_only=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("curriculum", ["joint", "epopt", "rgc"])
+def test_train_writes_the_run_directory(tmp_path: Path, curriculum: str) -> None:
+    run_dir = tmp_path / curriculum
+    extra = ["--epopt.batch-episodes", "4"] if curriculum == "epopt" else []
+    result = run(
+        [
+            *TRAIN,
+            *SMALL,
+            "--curriculum",
+            curriculum,
+            "--total-steps",
+            "400",
+            "--run-dir",
+            str(run_dir),
+            "--checkpoint-interval-steps",
+            "200",
+            *extra,
+        ]
+    )
+    assert result.returncode == 0, result.stderr
+    assert "backend synthetic" in result.stderr
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["curriculum"] == curriculum and config["backend"] == "synthetic"
+    assert config["rainbow"]["hidden_size"] == 64
+    metadata = json.loads((run_dir / "metadata.json").read_text())
+    assert metadata["backend"] == "synthetic" and "torch" in metadata["packages"]
+    assert "git" in metadata and "commit" in metadata["git"]
+    assert (run_dir / "split.csv").read_text().startswith("game,state,set")
+    episodes = rows(run_dir / "episodes.csv")
+    assert episodes, "no episode was recorded"
+    assert {e["kind"] for e in episodes} >= {"train"}
+    if curriculum == "rgc":
+        assert {"pre_eval", "post_eval"} <= {e["kind"] for e in episodes}
+    assert all(e["level"].startswith("SonicTheHedgehog-Genesis-v0/") for e in episodes)
+    probs = rows(run_dir / "curriculum.csv")
+    assert len({p["value"] for p in probs}) == 13  # sonic1-split1 trains on 13 levels
+    assert list((run_dir / "tb").glob("events.out.tfevents.*"))
+    final = checkpoint(run_dir / "checkpoints" / "final.pt")
+    assert final["counters"]["train_steps"] == 400
+    assert (run_dir / "DONE").exists()
+
+
+@pytest.mark.slow
+def test_evaluate_writes_results_and_prints_a_table(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    trained = run(
+        [*TRAIN, *SMALL, "--curriculum", "joint", "--total-steps", "200", "--run-dir", str(run_dir)]
+    )
+    assert trained.returncode == 0, trained.stderr
+    out = tmp_path / "eval"
+    result = run(
+        [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "2", "--out-dir", str(out), "--video"]
+    )
+    assert result.returncode == 0, result.stderr
+    assert "(mean over levels)" in result.stdout
+    episodes = rows(out / "episodes.csv")
+    assert len(episodes) == 4 * 2  # sonic1-split1 holds out 4 levels
+    assert {e["set"] for e in episodes} == {"test"}
+    levels = json.loads((out / "levels.json").read_text())["levels"]
+    assert len(levels) == 4 and all(lvl["episodes"] == 2 for lvl in levels)
+    assert len(list(out.glob("*.gif"))) == 4
+    again = run(
+        [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "2", "--out-dir", str(tmp_path / "e2")]
+    )
+    assert rows(tmp_path / "e2" / "episodes.csv") == episodes, "the same seed must give the same results"
+
+
+@pytest.mark.slow
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    cmd = [
+        *TRAIN,
+        *SMALL,
+        "--curriculum",
+        "rgc",
+        "--total-steps",
+        "1200",
+        "--run-dir",
+        str(run_dir),
+        "--checkpoint-interval-steps",
+        "300",
+    ]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 200
+    ckpts: list[Path] = []
+    while time.monotonic() < deadline and not ckpts:
+        ckpts = (
+            sorted((run_dir / "checkpoints").glob("step_*.pt")) if (run_dir / "checkpoints").exists() else []
+        )
+        time.sleep(0.2)
+        assert proc.poll() is None, proc.stderr.read()
+    assert ckpts, "no checkpoint appeared"
+    time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    assert not (run_dir / "DONE").exists()
+    saved = checkpoint(sorted((run_dir / "checkpoints").glob("step_*.pt"))[-1])
+    recorded = (run_dir / "episodes.csv").read_bytes()[: saved["records"]["episodes_bytes"]].decode()
+    saved_rows = list(csv.DictReader(recorded.splitlines()))
+    resumed = run([*TRAIN, "--resume", str(run_dir), "--quiet"])
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"at step {saved['counters']['train_steps']}" in resumed.stderr
+    assert "refills from scratch" in resumed.stderr
+    final = checkpoint(run_dir / "checkpoints" / "final.pt")
+    assert final["counters"]["train_steps"] == 1200
+    assert final["curriculum"]["next_round_id"] > saved["curriculum"]["next_round_id"]
+    assert final["curriculum"]["rounds_observed"] == final["counters"]["rounds"]
+    episodes = rows(run_dir / "episodes.csv")
+    assert saved_rows == episodes[: len(saved_rows)]
+    keys = [(e["round"], e["kind"], e["step"]) for e in episodes]
+    assert len(keys) == len(set(keys)), "episodes after the checkpoint were recorded twice"
+    steps = [int(e["step"]) for e in episodes]
+    assert steps == sorted(steps)
+    assert not list(run_dir.rglob("*.tmp")), "a temporary file was left behind"
+
+
+def test_user_errors_are_one_line_without_traceback(tmp_path: Path) -> None:
+    cases = [
+        (["--split", str(tmp_path / "nope.csv")], "nope.csv"),
+        (["--curriculum", "bogus"], "unknown curriculum"),
+        (["--preset", "bogus"], "unknown Rainbow preset"),
+    ]
+    if not torch.cuda.is_available():
+        cases.append((["--device", "cuda", "--backend", "synthetic"], "CUDA is not available"))
+    for args, expected in cases:
+        result = run([*TRAIN, *args, "--run-dir", str(tmp_path / "r"), "--total-steps", "10"])
+        assert result.returncode == 2, (args, result.stderr)
+        assert expected in result.stderr, (args, result.stderr)
+        assert "Traceback" not in result.stderr, (args, result.stderr)
+
+
+@pytest.mark.slow
+def test_existing_run_directory_is_not_overwritten_and_bad_checkpoints_are_refused(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    base = [*TRAIN, *SMALL, "--curriculum", "joint", "--total-steps", "100", "--run-dir", str(run_dir)]
+    assert run(base).returncode == 0
+    again = run(base)
+    assert again.returncode == 2 and "already exists" in again.stderr and "Traceback" not in again.stderr
+    final = run_dir / "checkpoints" / "final.pt"
+    final.write_bytes(b"not a checkpoint at all")
+    corrupt = run([*EVALUATE, str(final), "--episodes", "1"])
+    assert corrupt.returncode == 2 and "corrupt" in corrupt.stderr and "Traceback" not in corrupt.stderr
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"state_dict": {"w": torch.zeros(2)}}, foreign)
+    refused = run([*EVALUATE, str(foreign), "--episodes", "1"])
+    assert refused.returncode == 2 and "not a sonic-rgc training checkpoint" in refused.stderr

@@ -1,0 +1,176 @@
+"""The training loop on real subprocess workers (scripted envs), a real agent and real curricula."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+from rainbow.agent import RainbowAgent
+from rainbow.config import get_preset
+from sonic_rgc.curricula.base import TaskSpace
+from sonic_rgc.curricula.registry import make_curriculum
+from sonic_rgc.envs.testing import ScriptedEnvFactory
+from sonic_rgc.envs.vector import EnvWorkers
+from sonic_rgc.levels import Level
+from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
+
+LEVELS = [Level("ScriptedGame-Genesis", f"Level{i}") for i in range(1, 4)]
+EPISODE_STEPS = 10
+"""Scripted episodes end at frame 40: 10 agent steps of 4 frames."""
+
+
+def tiny_agent(seed: int = 0) -> RainbowAgent:
+    config = get_preset("cpu").replace(
+        hidden_size=32, replay_capacity=4_000, learning_starts_steps=40, batch_size=8, target_update_steps=50
+    )
+    return RainbowAgent(config, num_actions=7, device="cpu", seed=seed)
+
+
+class Recorder:
+    """Hooks that record what the loop reports, and optionally checkpoint at given steps."""
+
+    def __init__(self, loop_ref: list, checkpoint_at: tuple[int, ...] = ()) -> None:
+        self.episodes: list[FinishedEpisode] = []
+        self.saves: list[dict] = []
+        self.updates = 0
+        self._loop_ref = loop_ref
+        self._due = list(checkpoint_at)
+
+    def hooks(self) -> LoopHooks:
+        return LoopHooks(
+            on_episode=self.episodes.append,
+            on_iteration=self.on_iteration,
+            checkpoint_due=lambda: bool(self._due) and self._loop_ref[0].counters.train_steps >= self._due[0],
+            save_checkpoint=self.save,
+        )
+
+    def on_iteration(self, train_steps: int, metrics: list[dict]) -> None:
+        self.updates += len(metrics)
+
+    def save(self) -> None:
+        loop = self._loop_ref[0]
+        self._due.pop(0)
+        self.saves.append(
+            {
+                "step": loop.counters.train_steps,
+                "busy": sum(s.episode is not None for s in loop.slots),
+                "open_replay_episodes": loop.replay.open_episodes,
+                "rounds_in_flight": len(loop.rounds),
+            }
+        )
+
+
+def run_loop(
+    curriculum_name: str,
+    total_steps: int,
+    *,
+    options=None,
+    num_envs: int = 2,
+    checkpoint_at=(),
+    charge_eval_steps: bool = False,
+    factory=None,
+    before_run=None,
+):
+    agent = tiny_agent()
+    curriculum = make_curriculum(curriculum_name, TaskSpace({"level": LEVELS}), seed=3, options=options)
+    factory = factory or ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS)
+    ref: list = []
+    recorder = Recorder(ref, checkpoint_at)
+    with EnvWorkers(factory, num_envs=num_envs, seed=5) as workers:
+        loop = TrainingLoop(
+            agent=agent,
+            curriculum=curriculum,
+            workers=workers,
+            counters=Counters(),
+            total_steps=total_steps,
+            charge_eval_steps=charge_eval_steps,
+            level_of=lambda task: task["level"],
+            hooks=recorder.hooks(),
+        )
+        ref.append(loop)
+        if before_run is not None:
+            before_run(loop, workers)
+        loop.run()
+    return loop, recorder, curriculum
+
+
+def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() -> None:
+    loop, rec, curriculum = run_loop("joint", total_steps=95)
+    assert loop.counters.train_steps == 95
+    assert loop.counters.eval_steps == 0
+    finished = [e for e in rec.episodes if e.episode.is_train]
+    assert len(finished) == 95 // EPISODE_STEPS
+    assert all(e.kept for e in finished)
+    assert all(e.length_steps == EPISODE_STEPS for e in finished)
+    # Every transition of the 9 finished episodes is sampleable; the abandoned partial ones are not.
+    assert len(loop.replay) == 9 * EPISODE_STEPS
+    assert loop.replay.open_episodes == 0
+    assert loop.agent.steps == 95
+    assert rec.updates == (95 - 40) // loop.agent.config.update_period_steps + 1
+    assert curriculum.state_dict()["rounds_observed"] == 9
+
+
+def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
+    loop, rec, curriculum = run_loop("rgc", total_steps=60, options={"episodes_per_round": 2})
+    kinds = [e.episode.phase for e in rec.episodes]
+    assert loop.counters.train_steps == 60
+    rounds = loop.counters.rounds
+    assert rounds == 3  # each round trains 2 episodes of 10 steps
+    assert kinds.count("pre_eval") == kinds.count("post_eval") == 2 * rounds
+    assert loop.counters.eval_steps == 4 * rounds * EPISODE_STEPS
+    assert len(loop.replay) == 2 * rounds * EPISODE_STEPS
+    # A round's phases run in order: pre-evaluation, training, post-evaluation.
+    first_round = [e.episode.phase for e in rec.episodes if e.episode.round_id == 0]
+    assert first_round == ["pre_eval", "pre_eval", "train", "train", "post_eval", "post_eval"]
+    assert curriculum.eval_steps == loop.counters.eval_steps
+
+
+def test_charging_evaluation_steps_shrinks_the_training_budget() -> None:
+    loop, _, _ = run_loop("rgc", total_steps=60, options={"episodes_per_round": 2}, charge_eval_steps=True)
+    assert loop.counters.train_steps + loop.counters.eval_steps == 60
+    assert loop.counters.train_steps == 20
+
+
+def test_epopt_keeps_only_the_worst_fraction_after_warm_up() -> None:
+    options = {"batch_episodes": 4, "epsilon": 0.25, "warmup_fraction": 0.5}
+    loop, rec, _ = run_loop("epopt", total_steps=160, options=options)
+    train = [e for e in rec.episodes if e.episode.is_train]
+    by_round: dict[int, list[bool]] = {}
+    for e in train:
+        by_round.setdefault(e.episode.round_id, []).append(e.kept)
+    kept_counts = [sum(v) for _, v in sorted(by_round.items())]
+    assert kept_counts == [4, 4, 1, 1]  # 40-step batches: rounds 0 and 1 start before half the budget
+    assert len(loop.replay) == sum(kept_counts) * EPISODE_STEPS
+
+
+def test_checkpoints_are_taken_with_nothing_in_flight() -> None:
+    loop, rec, _ = run_loop("rgc", total_steps=100, options={"episodes_per_round": 2}, checkpoint_at=(25, 70))
+    assert [s["busy"] for s in rec.saves] == [0, 0]
+    assert [s["open_replay_episodes"] for s in rec.saves] == [0, 0]
+    assert [s["rounds_in_flight"] for s in rec.saves] == [0, 0]
+    assert all(s["step"] % 20 == 0 and s["step"] >= due for s, due in zip(rec.saves, (25, 70), strict=True))
+    assert loop.counters.train_steps == 100
+
+
+def test_a_killed_worker_reruns_its_episode() -> None:
+    killed = []
+
+    def kill_after_first_steps(loop: TrainingLoop, workers: EnvWorkers) -> None:
+        original = loop._iterate
+
+        def iterate() -> None:
+            original()
+            if not killed and loop.counters.train_steps >= 6:
+                pid = workers.pids[0]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        loop._iterate = iterate
+
+    loop, rec, _ = run_loop("joint", total_steps=60, before_run=kill_after_first_steps)
+    assert killed
+    assert loop.counters.failed_episodes == 1
+    assert loop.counters.train_steps == 60
+    finished = [e for e in rec.episodes if e.episode.is_train]
+    assert all(e.length_steps == EPISODE_STEPS for e in finished)
+    assert len(loop.replay) == len(finished) * EPISODE_STEPS
