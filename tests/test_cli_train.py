@@ -115,6 +115,7 @@ def test_evaluate_writes_results_and_prints_a_table(tmp_path: Path) -> None:
     again = run(
         [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "2", "--out-dir", str(tmp_path / "e2")]
     )
+    assert again.returncode == 0, again.stderr
     assert rows(tmp_path / "e2" / "episodes.csv") == episodes, "the same seed must give the same results"
 
 
