@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from rainbow.agent import RainbowAgent
 
+from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import tyro
-from rainbow.config import RainbowConfig, get_preset
 
+from rainbow.config import RainbowConfig, get_preset
 from sonic_rgc.cli import guarded
 from sonic_rgc.curricula.registry import CURRICULA
 from sonic_rgc.envs import EnvOptions

@@ -9,7 +9,6 @@ from typing import Any, Literal
 
 from rainbow.config import RainbowConfig
 from sonic_rgc.envs import EnvOptions
-
 from sonic_rgc.errors import ConfigError
 
 Backend = Literal["auto", "retro", "synthetic"]

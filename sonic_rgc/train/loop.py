@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.envs.vector import EnvWorkers, StepResult
 from sonic_rgc.levels import Level

@@ -18,17 +18,17 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
 from rainbow.agent import RainbowAgent, resolve_device
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.retro import rom_available
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.levels import Level, Split, load_split
-from torch.utils.tensorboard import SummaryWriter
-from tqdm import tqdm
-
 from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
 from sonic_rgc.train.config import TrainConfig, default_run_dir
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
