@@ -1,0 +1,70 @@
+"""RainbowConfig: presets, validation, documented fields."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+
+import pytest
+
+from rainbow import PRESETS, RainbowConfig, RainbowError, get_preset
+
+
+def test_contest_preset_matches_the_reference_values():
+    c = get_preset("contest")
+    assert (c.encoder, c.hidden_size, c.dueling, c.noisy, c.noisy_sigma0) == ("nature", 512, True, True, 0.5)
+    assert (c.distributional, c.num_atoms, c.v_min, c.v_max, c.double_q) == (True, 51, -200.0, 200.0, True)
+    assert (c.n_step, c.gamma, c.learning_rate, c.adam_eps, c.batch_size) == (3, 0.99, 1e-4, 1.5e-4, 32)
+    assert (c.replay_capacity, c.priority_alpha, c.priority_beta, c.priority_beta_final) == (500_000, 0.5, 0.4, 0.4)
+    assert c.priority_epsilon == 0.1
+    assert (c.learning_starts_steps, c.update_period_steps, c.target_update_steps) == (20_000, 1, 8_192)
+
+
+def test_hessel_preset_anneals_beta_and_updates_every_four_steps():
+    c = get_preset("hessel")
+    assert (c.learning_rate, c.v_min, c.v_max, c.update_period_steps) == (6.25e-5, -10.0, 10.0, 4)
+    assert (c.priority_beta, c.priority_beta_final, c.replay_capacity) == (0.4, 1.0, 1_000_000)
+
+
+def test_cpu_preset_is_smaller_than_contest():
+    cpu, contest = get_preset("cpu"), get_preset("contest")
+    assert cpu.encoder == "small" and cpu.hidden_size < contest.hidden_size
+    assert cpu.update_period_steps > contest.update_period_steps
+    assert cpu.replay_capacity < contest.replay_capacity
+    assert cpu.learning_starts_steps < contest.learning_starts_steps
+
+
+def test_unknown_preset_lists_valid_names():
+    with pytest.raises(RainbowError, match="unknown Rainbow preset 'atari'.*contest, cpu, hessel"):
+        get_preset("atari")
+
+
+@pytest.mark.parametrize("field", ["replay_capacity", "batch_size", "n_step", "target_update_steps"])
+@pytest.mark.parametrize("value", [0, -3])
+def test_non_positive_sizes_are_rejected_by_name(field, value):
+    with pytest.raises(RainbowError, match=f"{field} must be a positive integer"):
+        RainbowConfig(**{field: value})
+
+
+def test_other_bad_values_are_rejected():
+    with pytest.raises(RainbowError, match="v_min must be below v_max"):
+        RainbowConfig(v_min=1.0, v_max=-1.0)
+    with pytest.raises(RainbowError, match="gamma"):
+        RainbowConfig(gamma=1.5)
+    with pytest.raises(RainbowError, match="max_grad_norm"):
+        RainbowConfig(max_grad_norm=0.0)
+    with pytest.raises(RainbowError, match="replay_capacity"):
+        get_preset("contest").replace(replay_capacity=0)
+
+
+def test_every_field_is_documented():
+    source = inspect.getsource(RainbowConfig)
+    for f in dataclasses.fields(RainbowConfig):
+        after = source.split(f"    {f.name}:", 1)[1].split("\n", 2)
+        assert after[1].strip().startswith('"""'), f"field {f.name} has no docstring"
+
+
+def test_presets_are_valid_configs():
+    for name, preset in PRESETS.items():
+        assert get_preset(name) is preset
+        preset.validate()
