@@ -154,10 +154,7 @@ class RainbowAgent:
 
     def _next_actions(self, next_obs: torch.Tensor, target_out: torch.Tensor) -> torch.Tensor:
         """Double Q: the online network picks the bootstrap action; otherwise the target network."""
-        if not self.config.double_q:
-            values = target_out
-        else:
-            values = self.online(next_obs)
+        values = self.online(next_obs) if self.config.double_q else target_out
         if self.config.distributional:
             values = (values.exp() * self.online.support).sum(-1)
         return values.argmax(dim=1)
@@ -232,7 +229,8 @@ class RainbowAgent:
         """Restore from state_dict(); the action count and observation shape must match."""
         if state["num_actions"] != self.num_actions or tuple(state["obs_shape"]) != self.obs_shape:
             raise RainbowError(
-                f"checkpoint is for {state['num_actions']} actions and obs_shape {tuple(state['obs_shape'])}, "
+                f"checkpoint is for {state['num_actions']} actions and obs_shape "
+                f"{tuple(state['obs_shape'])}, "
                 f"this agent has {self.num_actions} and {self.obs_shape}"
             )
         self.online.load_state_dict(state["online"])

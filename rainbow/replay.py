@@ -293,7 +293,13 @@ class ReplayBuffer:
         episode.obs_slot = prev
 
     def _write_step(
-        self, episode: _Episode, action: int, reward: float, frame: np.ndarray, terminated: bool, truncated: bool
+        self,
+        episode: _Episode,
+        action: int,
+        reward: float,
+        frame: np.ndarray,
+        terminated: bool,
+        truncated: bool,
     ) -> None:
         s = self.slots
         obs_slot = episode.obs_slot
@@ -315,7 +321,11 @@ class ReplayBuffer:
     def _make_sampleable(self, ready: list[tuple[int, int]]) -> None:
         s = self.slots
         alive_after = self.writes - self.capacity
-        slots = [slot for slot, epoch in ready if s["epoch"][slot] == epoch and s["oldest_epoch"][slot] >= alive_after]
+        slots = [
+            slot
+            for slot, epoch in ready
+            if s["epoch"][slot] == epoch and s["oldest_epoch"][slot] >= alive_after
+        ]
         if not slots:
             return
         idx = np.asarray(slots, dtype=np.int64)
@@ -375,7 +385,11 @@ class ReplayBuffer:
         bootstrap = indices.copy()
         for k in range(self.n_step):
             returns += np.where(running, self.gamma**k * s["rewards"][cur], 0.0)
-            ends = s["terminated"][cur] if self.bootstrap_on_truncation else s["terminated"][cur] | s["truncated"][cur]
+            ends = (
+                s["terminated"][cur]
+                if self.bootstrap_on_truncation
+                else s["terminated"][cur] | s["truncated"][cur]
+            )
             stops = s["terminated"][cur] | s["truncated"][cur]
             terminal |= running & ends
             bootstrap = np.where(running, s["next"][cur], bootstrap)
@@ -420,7 +434,8 @@ class ReplayBuffer:
         """Restore from state_dict(); the capacity and observation shape must match."""
         if state["capacity"] != self.capacity or tuple(state["obs_shape"]) != self.obs_shape:
             raise RainbowError(
-                f"replay checkpoint has capacity {state['capacity']} and obs_shape {tuple(state['obs_shape'])}, "
+                f"replay checkpoint has capacity {state['capacity']} and obs_shape "
+                f"{tuple(state['obs_shape'])}, "
                 f"this replay {self.capacity} and {self.obs_shape}; build the replay with the same config"
             )
         used = state["frames"].shape[0]

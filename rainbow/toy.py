@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -30,7 +31,7 @@ OPTIMAL_RETURN = 1.0
 class CatchEnv(gym.Env):
     """Catch rendered to 84x84 frames with a 4-frame stack; actions 0 left, 1 stay, 2 right."""
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": []}
 
     def __init__(self) -> None:
         self.observation_space = gym.spaces.Box(0, 255, (STACK, FRAME_SIZE, FRAME_SIZE), np.uint8)
@@ -74,13 +75,13 @@ TOY_CONFIG = get_preset("cpu").replace(
     v_max=2.0,
     learning_rate=5e-4,
     learning_starts_steps=500,
-    update_period_steps=2,
     target_update_steps=250,
     replay_capacity=20_000,
     noisy_sigma0=0.2,
 )
 """The cpu preset adjusted to Catch: support [-2, 2] for returns in [-1, 1], early learning, frequent
-target syncs, a faster lr and a smaller initial noise for a task this short."""
+target syncs, a faster lr and a smaller initial noise for a task this short (an update every 4
+agent steps, as in the cpu preset: 3,000 steps are about 625 updates)."""
 
 
 @dataclass
@@ -110,7 +111,7 @@ def evaluate(policy, episodes: int, seed: int) -> float:
 
 def train_toy(
     config: RainbowConfig = TOY_CONFIG,
-    agent_steps: int = 6_000,
+    agent_steps: int = 3_000,
     num_envs: int = 4,
     seed: int = 0,
     eval_episodes: int = 100,
@@ -118,7 +119,9 @@ def train_toy(
 ) -> ToyResult:
     """Train a Rainbow agent on Catch with ``num_envs`` parallel envs writing through to replay."""
     start = time.perf_counter()
-    agent = RainbowAgent(config, num_actions=3, obs_shape=(STACK, FRAME_SIZE, FRAME_SIZE), device="cpu", seed=seed)
+    agent = RainbowAgent(
+        config, num_actions=3, obs_shape=(STACK, FRAME_SIZE, FRAME_SIZE), device="cpu", seed=seed
+    )
     envs = [CatchEnv() for _ in range(num_envs)]
     obs = np.stack([env.reset(seed=seed * 1000 + i)[0] for i, env in enumerate(envs)])
     handles = [agent.replay.start_episode(o, staged=False) for o in obs]

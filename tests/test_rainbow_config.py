@@ -15,7 +15,12 @@ def test_contest_preset_matches_the_reference_values():
     assert (c.encoder, c.hidden_size, c.dueling, c.noisy, c.noisy_sigma0) == ("nature", 512, True, True, 0.5)
     assert (c.distributional, c.num_atoms, c.v_min, c.v_max, c.double_q) == (True, 51, -200.0, 200.0, True)
     assert (c.n_step, c.gamma, c.learning_rate, c.adam_eps, c.batch_size) == (3, 0.99, 1e-4, 1.5e-4, 32)
-    assert (c.replay_capacity, c.priority_alpha, c.priority_beta, c.priority_beta_final) == (500_000, 0.5, 0.4, 0.4)
+    assert (c.replay_capacity, c.priority_alpha, c.priority_beta, c.priority_beta_final) == (
+        500_000,
+        0.5,
+        0.4,
+        0.4,
+    )
     assert c.priority_epsilon == 0.1
     assert (c.learning_starts_steps, c.update_period_steps, c.target_update_steps) == (20_000, 1, 8_192)
 
@@ -35,7 +40,7 @@ def test_cpu_preset_is_smaller_than_contest():
 
 
 def test_unknown_preset_lists_valid_names():
-    with pytest.raises(RainbowError, match="unknown Rainbow preset 'atari'.*contest, cpu, hessel"):
+    with pytest.raises(RainbowError, match=r"unknown Rainbow preset 'atari'.*contest, cpu, hessel"):
         get_preset("atari")
 
 

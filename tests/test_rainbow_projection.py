@@ -61,7 +61,9 @@ def test_rows_sum_to_one_in_float32():
     gen = torch.Generator().manual_seed(1)
     support = torch.linspace(-200, 200, 51)
     probs = torch.softmax(torch.randn(256, 51, generator=gen), dim=1)
-    got = categorical_projection(probs, torch.randn(256, generator=gen) * 300, torch.full((256,), 0.97), support)
+    got = categorical_projection(
+        probs, torch.randn(256, generator=gen) * 300, torch.full((256,), 0.97), support
+    )
     torch.testing.assert_close(got.sum(1), torch.ones(256))
     assert (got >= 0).all()
 

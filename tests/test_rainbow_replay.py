@@ -41,8 +41,14 @@ def run_episode(replay, episode, length, end="terminated", staged=False, commit=
     handle = replay.start_episode(stack(episode, 0), staged=staged)
     for t in range(length):
         last = t == length - 1
-        replay.add(handle, t % 3, reward(episode, t), stack(episode, t + 1),
-                   terminated=last and end == "terminated", truncated=last and end == "truncated")
+        replay.add(
+            handle,
+            t % 3,
+            reward(episode, t),
+            stack(episode, t + 1),
+            terminated=last and end == "terminated",
+            truncated=last and end == "truncated",
+        )
     if staged and commit:
         replay.commit(handle)
     return handle
@@ -61,8 +67,14 @@ def sample_all(replay, draws=4000):
     batch = replay.sample(draws)
     seen = {}
     for i in range(draws):
-        seen[int(batch.indices[i])] = (batch.obs[i], batch.actions[i], batch.returns[i],
-                                       batch.discounts[i], batch.next_obs[i], batch.weights[i])
+        seen[int(batch.indices[i])] = (
+            batch.obs[i],
+            batch.actions[i],
+            batch.returns[i],
+            batch.discounts[i],
+            batch.next_obs[i],
+            batch.weights[i],
+        )
     return seen
 
 

@@ -1,0 +1,86 @@
+"""NoisyLinear (train vs eval, noise schedule) and the network variants."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch.nn import functional as F
+
+from rainbow import NoisyLinear, RainbowConfig, RainbowNetwork
+
+
+def test_noisy_linear_eval_uses_mean_weights_only():
+    torch.manual_seed(0)
+    layer = NoisyLinear(6, 4, sigma0=0.5)
+    layer.reset_noise()
+    x = torch.randn(3, 6)
+    layer.eval()
+    torch.testing.assert_close(layer(x), F.linear(x, layer.weight_mu, layer.bias_mu))
+    layer.reset_noise()
+    torch.testing.assert_close(layer(x), F.linear(x, layer.weight_mu, layer.bias_mu))
+
+
+def test_noisy_linear_train_applies_factorised_noise_until_resampled():
+    torch.manual_seed(0)
+    layer = NoisyLinear(6, 4, sigma0=0.5)
+    gen = torch.Generator().manual_seed(1)
+    layer.reset_noise(gen)
+    x = torch.randn(3, 6)
+    eps_w = torch.outer(layer.eps_out, layer.eps_in)
+    weight = layer.weight_mu + layer.weight_sigma * eps_w
+    bias = layer.bias_mu + layer.bias_sigma * layer.eps_out
+    out = layer(x)
+    torch.testing.assert_close(out, F.linear(x, weight, bias))
+    assert not torch.allclose(out, F.linear(x, layer.weight_mu, layer.bias_mu))
+    torch.testing.assert_close(layer(x), out)
+    layer.reset_noise(gen)
+    assert not torch.allclose(layer(x), out)
+
+
+def test_noise_is_reproducible_from_the_generator():
+    a, b = NoisyLinear(5, 3), NoisyLinear(5, 3)
+    a.reset_noise(torch.Generator().manual_seed(7))
+    b.reset_noise(torch.Generator().manual_seed(7))
+    torch.testing.assert_close(a.eps_in, b.eps_in)
+    torch.testing.assert_close(a.eps_out, b.eps_out)
+
+
+def test_noisy_sigma_initialisation_uses_sigma0():
+    layer = NoisyLinear(16, 2, sigma0=0.4)
+    torch.testing.assert_close(layer.weight_sigma, torch.full((2, 16), 0.1))
+
+
+@pytest.mark.parametrize("dueling", [True, False])
+@pytest.mark.parametrize("distributional", [True, False])
+@pytest.mark.parametrize("noisy", [True, False])
+def test_network_variants_have_the_right_outputs(dueling, distributional, noisy):
+    config = RainbowConfig(
+        encoder="small",
+        hidden_size=32,
+        num_atoms=11,
+        dueling=dueling,
+        distributional=distributional,
+        noisy=noisy,
+    )
+    net = RainbowNetwork(config, num_actions=5, obs_shape=(4, 84, 84))
+    obs = torch.randint(0, 256, (3, 4, 84, 84), dtype=torch.uint8)
+    out = net(obs)
+    if distributional:
+        assert out.shape == (3, 5, 11)
+        torch.testing.assert_close(out.exp().sum(-1), torch.ones(3, 5))
+    else:
+        assert out.shape == (3, 5)
+    assert net.q_values(obs).shape == (3, 5)
+    assert (net.value is not None) == dueling
+    assert any(isinstance(m, NoisyLinear) for m in net.modules()) == noisy
+
+
+def test_nature_encoder_matches_the_nature_dqn_layout():
+    net = RainbowNetwork(RainbowConfig(), num_actions=7, obs_shape=(4, 84, 84))
+    convs = [m for m in net.encoder if isinstance(m, torch.nn.Conv2d)]
+    assert [(c.out_channels, c.kernel_size[0], c.stride[0]) for c in convs] == [
+        (32, 8, 4),
+        (64, 4, 2),
+        (64, 3, 1),
+    ]
+    assert net.hidden.in_features == 64 * 7 * 7 and net.hidden.out_features == 512
