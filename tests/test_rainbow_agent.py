@@ -160,3 +160,11 @@ def test_cuda_request_without_cuda_says_so():
     with pytest.raises(RainbowError, match="CUDA is not available"):
         RainbowAgent(SMALL, num_actions=4, device="cuda")
     assert RainbowAgent(SMALL, num_actions=4, device="auto").device.type == "cpu"
+
+
+def test_bf16_autocast_switch_stays_close_to_fp32():
+    fp32 = filled_agent(SMALL.replace(noisy=False))
+    bf16 = filled_agent(SMALL.replace(noisy=False, amp_bf16=True))
+    batch = fp32.replay.sample(16)
+    assert bf16.learn(batch)["loss"] == pytest.approx(fp32.learn(batch)["loss"], rel=0.02)
+    assert not RainbowConfig().amp_bf16, "the default must stay fp32"

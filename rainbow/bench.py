@@ -1,0 +1,210 @@
+"""Learner benchmark: ``python scripts/bench.py rainbow [--iters N]``.
+
+Prints, for the contest network at batch 32: updates/s of the full learn step (noisy layers, PER
+sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
+without noisy layers and without replay (kept below), the replay's sample + priority-update time and
+its share of the update, the achieved GFLOP/s against large fp32 and bf16 matrix products measured
+in the same run, the performance switches (channels_last, bf16 autocast) and the cpu preset's rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+from torch.utils.flop_counter import FlopCounterMode
+
+from rainbow.agent import RainbowAgent
+from rainbow.config import RainbowConfig, get_preset
+
+NUM_ACTIONS = 7
+BATCH = 32
+
+
+class PlainDuelingC51(nn.Module):
+    """Reference network: the contest architecture with ordinary (non-noisy) dense layers."""
+
+    def __init__(self, num_actions: int = NUM_ACTIONS, atoms: int = 51) -> None:
+        super().__init__()
+        self.num_actions, self.atoms = num_actions, atoms
+        self.convs = nn.Sequential(
+            nn.Conv2d(4, 32, 8, 4),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 4, 2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, 3, 1),
+            nn.ReLU(),
+        )
+        self.hidden = nn.Linear(3136, 512)
+        self.value = nn.Linear(512, atoms)
+        self.advantage = nn.Linear(512, num_actions * atoms)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = F.relu(self.hidden(self.convs(x.float() / 255.0).flatten(1)))
+        v = self.value(h).view(-1, 1, self.atoms)
+        a = self.advantage(h).view(-1, self.num_actions, self.atoms)
+        return F.log_softmax(v + a - a.mean(1, keepdim=True), dim=-1)
+
+
+def plain_update_fn() -> Callable[[], float]:
+    """One double-Q C51 update in plain eager PyTorch on a fixed random batch (no replay)."""
+    torch.manual_seed(0)
+    online, target = PlainDuelingC51(), PlainDuelingC51()
+    target.load_state_dict(online.state_dict())
+    optimizer = torch.optim.Adam(online.parameters(), lr=1e-4, eps=1.5e-4)
+    support = torch.linspace(-200, 200, 51)
+    delta = 400 / 50
+    obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8)
+    next_obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8)
+    actions = torch.randint(0, NUM_ACTIONS, (BATCH,))
+    returns, discounts = torch.randn(BATCH) * 10, torch.full((BATCH,), 0.99**3)
+    rows = torch.arange(BATCH)
+
+    def update() -> float:
+        log_p = online(obs)[rows, actions]
+        with torch.no_grad():
+            best = (online(next_obs).exp() * support).sum(-1).argmax(1)
+            p_next = target(next_obs).exp()[rows, best]
+            tz = (returns[:, None] + discounts[:, None] * support).clamp(-200, 200)
+            b = (tz + 200) / delta
+            lo, hi = b.floor().long(), b.ceil().long()
+            lo[(hi > 0) & (lo == hi)] -= 1
+            hi[(lo < 50) & (lo == hi)] += 1
+            m = torch.zeros(BATCH * 51)
+            offset = (rows * 51)[:, None]
+            m.index_add_(0, (lo + offset).view(-1), (p_next * (hi.float() - b)).view(-1))
+            m.index_add_(0, (hi + offset).view(-1), (p_next * (b - lo.float())).view(-1))
+        loss = -(m.view(BATCH, 51) * log_p).sum(-1).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        return float(loss.detach())
+
+    return update
+
+
+def filled_agent(config: RainbowConfig, transitions: int = 4_000, seed: int = 0) -> RainbowAgent:
+    """An agent whose replay holds ``transitions`` random-frame transitions (episodes of 1,000)."""
+    agent = RainbowAgent(
+        config.replace(replay_capacity=max(2 * transitions, 1_000)), NUM_ACTIONS, device="cpu"
+    )
+    rng = np.random.default_rng(seed)
+    frames = rng.integers(0, 256, (64, 4, 84, 84), dtype=np.uint8)
+    handle = agent.replay.start_episode(frames[0], staged=False)
+    for t in range(transitions):
+        done = t % 1_000 == 999
+        agent.replay.add(handle, t % NUM_ACTIONS, float(rng.normal()), frames[(t + 1) % 64], done, False)
+        if done:
+            handle = agent.replay.start_episode(frames[t % 64], staged=False)
+    return agent
+
+
+def seconds_per_call(fn: Callable[[], object], iters: int, warmup: int = 2) -> float:
+    """Median wall time of ``fn`` over ``iters`` calls after ``warmup`` calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(iters):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def interleaved_seconds(fns: list[Callable[[], object]], iters: int, warmup: int = 2) -> list[float]:
+    """Median wall time of each function, timed in alternation so that all see the same machine load."""
+    for _ in range(warmup):
+        for fn in fns:
+            fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(iters):
+        for fn, record in zip(fns, times, strict=True):
+            start = time.perf_counter()
+            fn()
+            record.append(time.perf_counter() - start)
+    return [float(np.median(t)) for t in times]
+
+
+def matmul_gflops(dtype: torch.dtype, size: int = 2048, iters: int = 5) -> float:
+    """Achieved GFLOP/s of a size x size matrix product in ``dtype``."""
+    a, b = torch.randn(size, size).to(dtype), torch.randn(size, size).to(dtype)
+    return 2 * size**3 / seconds_per_call(lambda: a @ b, iters) / 1e9
+
+
+def flops_of(fn: Callable[[], object]) -> int:
+    """Floating-point operations of one call, counted by torch's FlopCounterMode."""
+    counter = FlopCounterMode(display=False)
+    with counter:
+        fn()
+    return counter.get_total_flops()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="bench.py rainbow", description=__doc__.splitlines()[0])
+    parser.add_argument("--iters", type=int, default=20, help="timed calls per measurement (median)")
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads(), help="torch threads")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    contest = get_preset("contest")
+    print(f"torch {torch.__version__}, {args.threads} threads, batch {BATCH}, median of {args.iters} calls")
+
+    fp32_peak, bf16_peak = matmul_gflops(torch.float32), matmul_gflops(torch.bfloat16)
+    print(f"matmul 2048^3: fp32 {fp32_peak:.0f} GFLOP/s, bf16 {bf16_peak:.0f} GFLOP/s")
+
+    plain = plain_update_fn()
+    agent = filled_agent(contest)
+    plain_s, learn_s = interleaved_seconds([plain, agent.learn], args.iters)
+    plain_flops, learn_flops = flops_of(plain), flops_of(agent.learn)
+    print(
+        f"plain eager reference (no noisy, no replay): {1 / plain_s:6.1f} updates/s "
+        f"({plain_s * 1e3:.1f} ms), "
+        f"{plain_flops / 1e9:.2f} GFLOP/update, {plain_flops / plain_s / 1e9:.0f} GFLOP/s"
+    )
+    print(
+        f"full learn step (contest):                   {1 / learn_s:6.1f} updates/s "
+        f"({learn_s * 1e3:.1f} ms), "
+        f"{learn_flops / 1e9:.2f} GFLOP/update, {learn_flops / learn_s / 1e9:.0f} GFLOP/s "
+        f"({learn_flops / learn_s / 1e9 / fp32_peak:.0%} of fp32 matmul), "
+        f"{plain_s / learn_s:.2f}x the reference"
+    )
+
+    losses = np.random.default_rng(0).random(BATCH)
+
+    def replay_work() -> None:
+        batch = agent.replay.sample(BATCH)
+        agent.replay.update_priorities(batch.indices, losses)
+
+    replay_s = seconds_per_call(replay_work, 5 * args.iters)
+    print(
+        f"replay sample(32) + update_priorities: {replay_s * 1e3:.2f} ms "
+        f"({replay_s / learn_s:.1%} of the update)"
+    )
+
+    switches = {
+        "channels_last": {"channels_last": True},
+        "bf16 autocast": {"amp_bf16": True},
+        "both": {"channels_last": True, "amp_bf16": True},
+    }
+    variants = [filled_agent(contest.replace(**changes)).learn for changes in switches.values()]
+    timings = interleaved_seconds([agent.learn, *variants], args.iters)
+    for name, variant_s in zip(switches, timings[1:], strict=True):
+        print(
+            f"  switch {name:<14} {1 / variant_s:6.1f} updates/s ({variant_s * 1e3:.1f} ms), "
+            f"{timings[0] / variant_s:.2f}x the default fp32 learn step timed alongside"
+        )
+
+    cpu_agent = filled_agent(get_preset("cpu"))
+    cpu_s = seconds_per_call(cpu_agent.learn, args.iters)
+    cpu_flops = flops_of(cpu_agent.learn)
+    per_step = cpu_s / get_preset("cpu").update_period_steps
+    print(
+        f"cpu preset learn step: {1 / cpu_s:.1f} updates/s ({cpu_s * 1e3:.1f} ms, "
+        f"{cpu_flops / 1e9:.2f} GFLOP); "
+        f"learning costs {per_step * 1e3:.1f} ms per agent step (one update every "
+        f"{get_preset('cpu').update_period_steps} steps)"
+    )
