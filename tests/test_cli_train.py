@@ -36,9 +36,12 @@ SMALL = [
 ]  # fmt: skip
 
 
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
+"""The scripts run this checkout's code, installed or not."""
+
+
 def run(cmd: list[str], timeout: float = 240) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=ENV)
 
 
 def rows(path: Path) -> list[dict[str, str]]:
@@ -134,7 +137,9 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
         "--checkpoint-interval-steps",
         "300",
     ]
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 200
     ckpts: list[Path] = []
     while time.monotonic() < deadline and not ckpts:
@@ -162,7 +167,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert final["curriculum"]["rounds_observed"] == final["counters"]["rounds"]
     episodes = rows(run_dir / "episodes.csv")
     assert saved_rows == episodes[: len(saved_rows)]
-    keys = [(e["round"], e["kind"], e["step"]) for e in episodes]
+    keys = [(e["round"], e["kind"], e["index"]) for e in episodes]
     assert len(keys) == len(set(keys)), "episodes after the checkpoint were recorded twice"
     steps = [int(e["step"]) for e in episodes]
     assert steps == sorted(steps)

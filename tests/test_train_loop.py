@@ -99,30 +99,32 @@ def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() ->
     assert loop.counters.train_steps == 95
     assert loop.counters.eval_steps == 0
     finished = [e for e in rec.episodes if e.episode.is_train]
-    assert len(finished) == 95 // EPISODE_STEPS
+    # Two workers in lockstep: 8 episodes end by step 80; the last 15 steps leave two partial ones.
+    assert len(finished) == 8
     assert all(e.kept for e in finished)
     assert all(e.length_steps == EPISODE_STEPS for e in finished)
-    # Every transition of the 9 finished episodes is sampleable; the abandoned partial ones are not.
-    assert len(loop.replay) == 9 * EPISODE_STEPS
+    # Every transition of the finished episodes is sampleable; the abandoned partial ones are not.
+    assert len(loop.replay) == 8 * EPISODE_STEPS
     assert loop.replay.open_episodes == 0
     assert loop.agent.steps == 95
     assert rec.updates == (95 - 40) // loop.agent.config.update_period_steps + 1
-    assert curriculum.state_dict()["rounds_observed"] == 9
+    assert curriculum.state_dict()["rounds_observed"] == 8
 
 
 def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
     loop, rec, curriculum = run_loop("rgc", total_steps=60, options={"episodes_per_round": 2})
     kinds = [e.episode.phase for e in rec.episodes]
     assert loop.counters.train_steps == 60
-    rounds = loop.counters.rounds
-    assert rounds == 3  # each round trains 2 episodes of 10 steps
-    assert kinds.count("pre_eval") == kinds.count("post_eval") == 2 * rounds
-    assert loop.counters.eval_steps == 4 * rounds * EPISODE_STEPS
-    assert len(loop.replay) == 2 * rounds * EPISODE_STEPS
+    # Three rounds trained (2 episodes x 10 steps each); the budget ran out before the third
+    # round's post-evaluation, so two rounds were observed.
+    assert loop.counters.rounds == 2
+    assert kinds.count("pre_eval") == 6 and kinds.count("post_eval") == 4
+    assert loop.counters.eval_steps == 10 * EPISODE_STEPS
+    assert len(loop.replay) == 6 * EPISODE_STEPS
     # A round's phases run in order: pre-evaluation, training, post-evaluation.
     first_round = [e.episode.phase for e in rec.episodes if e.episode.round_id == 0]
     assert first_round == ["pre_eval", "pre_eval", "train", "train", "post_eval", "post_eval"]
-    assert curriculum.eval_steps == loop.counters.eval_steps
+    assert curriculum.eval_steps == 8 * EPISODE_STEPS  # the observed rounds' evaluations
 
 
 def test_charging_evaluation_steps_shrinks_the_training_budget() -> None:

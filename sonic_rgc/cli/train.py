@@ -51,6 +51,8 @@ class TrainArgs:
     """Continue the run in this directory from its newest checkpoint (other options are ignored)."""
     force: bool = False
     """Overwrite an existing run directory."""
+    torch_threads: int = 0
+    """Torch CPU threads of the learner (0 = half the cores)."""
     charge_eval_steps: bool = False
     """Count curriculum evaluation steps (RgC) against --total-steps too."""
     checkpoint_interval_steps: int = 50_000
@@ -115,6 +117,7 @@ def config_from_args(args: TrainArgs, options: object) -> TrainConfig:
         num_envs=args.num_envs,
         seed=args.seed,
         device=args.device,
+        torch_threads=args.torch_threads,
         checkpoint_interval_steps=args.checkpoint_interval_steps,
         keep_checkpoints=args.keep_checkpoints,
         save_replay=args.save_replay,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -44,6 +45,9 @@ class TrainConfig:
     """The one seed that derives every generator: torch, numpy, curriculum, env workers."""
     device: str = "auto"
     """Torch device: ``auto`` (CUDA when present, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
+    torch_threads: int = 0
+    """Torch CPU threads of the learner; 0 = half the machine's cores (at least 1). The env workers
+    need cores too, and spinning OpenMP threads stall them on small machines."""
     checkpoint_interval_steps: int = 50_000
     """Write a checkpoint after about this many training agent steps (and always at the end)."""
     keep_checkpoints: int = 2
@@ -64,6 +68,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+        if self.torch_threads < 0:
+            raise ConfigError(f"--torch-threads must be >= 0 (0 = automatic), got {self.torch_threads}")
         if self.seed < 0:
             raise ConfigError(f"--seed must be a non-negative integer, got {self.seed}")
         return self
@@ -86,6 +92,11 @@ class TrainConfig:
             return cls(**data)
         except TypeError as exc:
             raise ConfigError(f"config.json does not describe a sonic-rgc run: {exc}") from exc
+
+
+def learner_threads(requested: int) -> int:
+    """The torch thread count for ``torch_threads`` (0 = half the cores, at least 1)."""
+    return requested if requested > 0 else max(1, (os.cpu_count() or 2) // 2)
 
 
 def default_run_dir(config: TrainConfig, root: Path = Path("runs")) -> Path:

@@ -32,10 +32,12 @@ EPISODE_COLUMNS = (
     "return",
     "length",
     "round",
+    "index",
     "kept",
 )
 """Columns of ``episodes.csv``. ``step``: training agent steps when the episode ended; ``kind``:
-``train`` or ``pre_eval`` / ``post_eval`` (curriculum evaluations); ``kept``: whether a training
+``train`` or ``pre_eval`` / ``post_eval`` (curriculum evaluations); ``round`` and ``index``: the
+curriculum round and the episode's position in that round's phase; ``kept``: whether a training
 episode entered the replay (EPOpt filters)."""
 
 CURRICULUM_COLUMNS = ("step", "variable", "value", "probability")

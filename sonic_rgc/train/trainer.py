@@ -30,7 +30,7 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
-from sonic_rgc.train.config import TrainConfig, default_run_dir
+from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
 from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
 from sonic_rgc.train.metadata import run_metadata
@@ -95,6 +95,7 @@ class Run:
         self.run = run
         self.split = split
         seeds = seeds_for(config.seed)
+        torch.set_num_threads(learner_threads(config.torch_threads))
         self.device = resolve_device(config.device)
         self.task_space = level_task_space(split)
         self.curriculum: Curriculum = make_curriculum(
@@ -190,6 +191,7 @@ class Run:
                 "return": finished.contest_return,
                 "length": finished.length_steps,
                 "round": ep.round_id,
+                "index": ep.index,
                 "kept": "" if finished.kept is None else int(finished.kept),
             }
         )
