@@ -13,64 +13,32 @@ import dataclasses
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Any
 
 import tyro
 
-from rainbow.config import RainbowConfig, get_preset
+from rainbow.config import get_preset
 from sonic_rgc.cli import guarded
 from sonic_rgc.curricula.registry import CURRICULA
-from sonic_rgc.envs import EnvOptions
 from sonic_rgc.errors import ConfigError
-from sonic_rgc.train.config import Backend, TrainConfig
+from sonic_rgc.train.config import TrainConfig
 from sonic_rgc.train.trainer import resume, train
 
 
 @dataclass
-class TrainArgs:
+class TrainArgs(TrainConfig):
     """Train a Rainbow DQN agent on a Sonic level split with a curriculum."""
 
-    split: str = "sonic1-split1"
-    """Split name (sonic1-split1, sonic1-split2, sonic2-split1, sonic2-split2) or a split CSV path."""
-    curriculum: str = "rgc"
-    """Curriculum: joint, epopt or rgc (its options are --<name>.*)."""
-    backend: Backend = "auto"
-    """retro (needs the ROMs), synthetic (the procedural stand-in) or auto (retro if the ROM is imported)."""
-    preset: str = "cpu"
-    """Rainbow preset the --rainbow.* options start from: contest, hessel or cpu."""
-    total_steps: int = 200_000
-    """Training budget in agent steps of training episodes, summed over environments."""
-    num_envs: int = 2
-    """Parallel environments (one subprocess each)."""
-    seed: int = 0
-    """The run seed (derives every generator)."""
-    device: str = "auto"
-    """Torch device: auto, cpu, cuda or cuda:N."""
+    curriculum_options: Annotated[dict[str, Any], tyro.conf.Suppress] = field(default_factory=dict)
+    """Set through the --<curriculum>.* options instead."""
     run_dir: Path | None = None
     """Run directory (default runs/<split>-<curriculum>-s<seed>)."""
     resume: Path | None = None
     """Continue the run in this directory from its newest checkpoint (other options are ignored)."""
     force: bool = False
     """Overwrite an existing run directory."""
-    torch_threads: int = 0
-    """Torch CPU threads of the learner (0 = half the cores)."""
-    charge_eval_steps: bool = False
-    """Count curriculum evaluation steps (RgC) against --total-steps too."""
-    checkpoint_interval_steps: int = 50_000
-    """Checkpoint every this many training agent steps."""
-    keep_checkpoints: int = 2
-    """Periodic checkpoints to keep (the final one is always kept)."""
-    save_replay: bool = False
-    """Include the replay buffer in checkpoints (large), so a resumed run keeps its experience."""
-    log_interval_steps: int = 2_000
-    """TensorBoard scalars every this many training agent steps."""
-    heatmap_interval_steps: int = 25_000
-    """Curriculum heat-map image every this many training agent steps."""
     quiet: bool = False
     """No progress bar (it is also off when stderr is not a terminal)."""
-    rainbow: RainbowConfig = field(default_factory=RainbowConfig)
-    """Rainbow hyperparameters (defaults: the --preset)."""
-    env: EnvOptions = field(default_factory=EnvOptions)
-    """Contest preprocessing options."""
 
 
 def _pre_parse(argv: list[str]) -> argparse.Namespace:
@@ -103,27 +71,9 @@ def parse_args(argv: list[str]) -> tuple[TrainArgs, object]:
 
 
 def config_from_args(args: TrainArgs, options: object) -> TrainConfig:
-    """The TrainConfig the arguments describe."""
-    return TrainConfig(
-        split=args.split,
-        curriculum=args.curriculum,
-        curriculum_options=dataclasses.asdict(options),
-        backend=args.backend,
-        preset=args.preset,
-        rainbow=args.rainbow,
-        env=args.env,
-        total_steps=args.total_steps,
-        charge_eval_steps=args.charge_eval_steps,
-        num_envs=args.num_envs,
-        seed=args.seed,
-        device=args.device,
-        torch_threads=args.torch_threads,
-        checkpoint_interval_steps=args.checkpoint_interval_steps,
-        keep_checkpoints=args.keep_checkpoints,
-        save_replay=args.save_replay,
-        log_interval_steps=args.log_interval_steps,
-        heatmap_interval_steps=args.heatmap_interval_steps,
-    )
+    """The TrainConfig the arguments describe (its own fields, plus the curriculum's options)."""
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)}
+    return TrainConfig(**{**values, "curriculum_options": dataclasses.asdict(options)})
 
 
 def run(argv: list[str]) -> Path:

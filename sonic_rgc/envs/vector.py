@@ -139,6 +139,7 @@ class EnvWorkers:
         self._levels: list[Level | None] = [None] * num_envs
         self._last_obs: list[np.ndarray | None] = [None] * num_envs
         self._needs_reset = [True] * num_envs
+        self._in_flight: tuple[list[int], list[int]] | None = None
         self.restarts = 0
         """How many times a dead or hung worker was restarted."""
         self._closed = False
@@ -257,12 +258,28 @@ class EnvWorkers:
 
     def step(self, actions: Mapping[int, int]) -> dict[int, StepResult]:
         """Step the given workers in parallel; a worker whose episode ended must be reset first."""
+        self.step_async(actions)
+        return self.step_wait()
+
+    def step_async(self, actions: Mapping[int, int]) -> None:
+        """Send the actions and return at once; the workers emulate while the caller works (e.g. the
+        learner's update). Collect the results with :meth:`step_wait`."""
         self._check_open()
+        if self._in_flight is not None:
+            raise RuntimeError("step_async called twice without step_wait")
         indices = self._indices(actions)
         waiting = [i for i in indices if self._needs_reset[i]]
         if waiting:
             raise RuntimeError(f"env workers {waiting} must be reset before stepping (their episode ended)")
         died = [i for i in indices if not self._send(i, ("step", int(actions[i])))]
+        self._in_flight = (indices, died)
+
+    def step_wait(self) -> dict[int, StepResult]:
+        """The results of the last :meth:`step_async`, by worker index."""
+        if self._in_flight is None:
+            raise RuntimeError("step_wait called without step_async")
+        indices, died = self._in_flight
+        self._in_flight = None
         answers: dict[int, Any] = {i: _WorkerDied("the pipe closed") for i in died}
         answers.update(self._gather([i for i in indices if i not in died]))
         results = {}

@@ -91,8 +91,9 @@ class StochasticFrameSkip(gym.Wrapper):
 class LevelMonitor(gym.Wrapper):
     """Adds ``info["level"]``, switches level on ``reset(options={"level": ...})``, reports episodes.
 
-    At the end of an episode (terminated or truncated) ``info["episode"]`` holds the unscaled contest
-    ``return`` and the ``length`` in agent steps. Switching uses the raw env's ``load_state`` (same
+    Every step's ``info["contest_return"]`` is the unscaled contest return so far; at the end of an
+    episode (terminated or truncated) ``info["episode"]`` holds that ``return`` and the ``length`` in
+    agent steps. Switching uses the raw env's ``load_state`` (same
     emulator); a level of another game needs a new env and raises LevelError. The first reset
     without a seed of its own uses ``seed``, so one seed drives the whole stack and the raw env.
     """
@@ -130,7 +131,7 @@ class LevelMonitor(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._return += float(reward)
         self._length += 1
-        info = {**info, "level": self.level}
+        info = {**info, "level": self.level, "contest_return": self._return}
         if terminated or truncated:
             info["episode"] = {"return": self._return, "length": self._length}
         return obs, reward, terminated, truncated, info

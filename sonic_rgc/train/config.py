@@ -39,6 +39,11 @@ class TrainConfig:
     charge_eval_steps: bool = False
     """If set, the agent steps of curriculum evaluation episodes (RgC) also count against
     ``total_steps``; by default they are counted and logged apart, as the paper reports them."""
+    eval_max_steps: int = 0
+    """Cut curriculum evaluation episodes (RgC's pre/post evaluations) after this many agent steps and
+    score them by the contest return so far; 0 plays them to the end like training episodes (the
+    paper's protocol). A greedy agent that stalls at a wall otherwise spends the whole 4,500-step
+    time limit on every evaluation."""
     num_envs: int = 2
     """Parallel environments, one subprocess each (stable-retro allows one emulator per process)."""
     seed: int = 0
@@ -68,6 +73,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+        if self.eval_max_steps < 0:
+            raise ConfigError(f"--eval-max-steps must be >= 0 (0 = no cap), got {self.eval_max_steps}")
         if self.torch_threads < 0:
             raise ConfigError(f"--torch-threads must be >= 0 (0 = automatic), got {self.torch_threads}")
         if self.seed < 0:

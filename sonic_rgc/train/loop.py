@@ -2,9 +2,13 @@
 
 One iteration steps every busy worker once, in lockstep (so a seed gives the same run): training
 episodes act with the agent's exploration (noisy nets), curriculum evaluation episodes act greedily
-and never touch the replay. A round runs its phases in order (pre-evaluation, training,
-post-evaluation), each phase's episodes in parallel across workers; non-sequential curricula (Joint,
-EPOpt) have several rounds in flight so no worker idles. Training episodes are staged in the replay
+and never touch the replay. The agent's updates for one iteration's training steps run while the
+workers emulate the next iteration (``step_async`` / ``step_wait``), so learning and emulation
+overlap; the order of actions, transitions and updates is still fixed by the seed.
+
+A round runs its phases in order (pre-evaluation, training, post-evaluation), each phase's episodes
+in parallel across workers; non-sequential curricula (Joint, EPOpt) have several rounds in flight so
+no worker idles. Training episodes are staged in the replay
 and committed or discarded as a whole when their round's training phase ends (the curriculum's
 ``select``). The agent performs its updates per training agent step (``RainbowAgent.step``), so
 every curriculum gets the same number of updates for the same budget.
@@ -169,6 +173,7 @@ class TrainingLoop:
         charge_eval_steps: bool,
         level_of: Callable[[Any], Level],
         hooks: LoopHooks,
+        eval_max_steps: int = 0,
     ) -> None:
         self.agent = agent
         self.replay = agent.replay
@@ -179,9 +184,11 @@ class TrainingLoop:
         self.charge_eval_steps = charge_eval_steps
         self.level_of = level_of
         self.hooks = hooks
+        self.eval_max_steps = eval_max_steps
         self.slots = [Slot() for _ in range(workers.num_envs)]
         self.rounds: list[RoundRun] = []
         self.draining = False
+        self._pending_train_steps = 0
 
     # --- budget ----------------------------------------------------------------------------------
     def remaining_steps(self) -> int:
@@ -244,11 +251,20 @@ class TrainingLoop:
         actions = {**self._actions(train, greedy=False), **self._actions(evals, greedy=True)}
         if not actions:
             return
-        results = self.workers.step(actions)
+        self.workers.step_async(actions)
+        self._learn_pending()
+        results = self.workers.step_wait()
         for index in sorted(results):
             self._handle_result(index, actions[index], results[index])
-        metrics = self.agent.step(len(train))
-        self.hooks.on_iteration(len(train), metrics)
+        self._pending_train_steps = len(train)
+
+    def _learn_pending(self) -> None:
+        """The agent's updates for the training steps of the previous iteration (run while the
+        workers emulate the current one, so learning and env stepping overlap)."""
+        if self._pending_train_steps:
+            metrics = self.agent.step(self._pending_train_steps)
+            self.hooks.on_iteration(self._pending_train_steps, metrics)
+            self._pending_train_steps = 0
 
     def _handle_result(self, index: int, action: int, result: StepResult) -> None:
         slot = self.slots[index]
@@ -270,6 +286,9 @@ class TrainingLoop:
         slot.obs = result.obs
         if result.done:
             self._finish(slot, result.info)
+        elif not episode.is_train and 0 < self.eval_max_steps <= slot.steps:
+            cut = {"episode": {"return": result.info["contest_return"], "length": slot.steps}}
+            self._finish(slot, cut)
 
     def _retry(self, slot: Slot) -> None:
         """A worker died mid-episode: drop what it gathered and run that episode again."""
@@ -352,8 +371,10 @@ class TrainingLoop:
             if not any(s.episode is not None for s in self.slots):
                 if not self.draining:
                     raise RuntimeError("trainer stalled: no episode to run and the budget is not spent")
+                self._learn_pending()
                 self.hooks.save_checkpoint()
                 self.draining = False
                 continue
             self._iterate()
+        self._learn_pending()
         self._abandon_in_flight()

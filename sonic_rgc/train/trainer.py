@@ -304,6 +304,7 @@ class Run:
                     counters=self.counters,
                     total_steps=self.config.total_steps,
                     charge_eval_steps=self.config.charge_eval_steps,
+                    eval_max_steps=self.config.eval_max_steps,
                     level_of=lambda task: task["level"],
                     hooks=LoopHooks(
                         on_episode=self.on_episode,
