@@ -75,7 +75,21 @@ def test_killed_worker_is_restarted_and_its_episode_fails() -> None:
         with pytest.raises(RuntimeError, match="must be reset"):
             workers.step({1: 1})
         workers.reset({1: GAME_A2})
-        assert workers.step({1: 1})[1].info == {"x": 4, "lives": 3, "state": "Level2", "level": GAME_A2}
+        info = workers.step({1: 1})[1].info
+        assert info == {"x": 4, "lives": 3, "state": "Level2", "level": GAME_A2, "contest_return": 4.0}
+
+
+def test_step_async_lets_the_caller_work_while_workers_step() -> None:
+    with EnvWorkers(ScriptedEnvFactory(), num_envs=2, seed=0) as workers:
+        workers.reset({0: GAME_A, 1: GAME_A2})
+        workers.step_async({0: 1, 1: 1})
+        with pytest.raises(RuntimeError, match="twice"):
+            workers.step_async({0: 1})
+        results = workers.step_wait()
+        assert sorted(results) == [0, 1] and results[1].info["level"] == GAME_A2
+        with pytest.raises(RuntimeError, match="without step_async"):
+            workers.step_wait()
+        assert workers.step({0: 1})[0].info["x"] == 8
 
 
 def test_worker_killed_while_idle_fails_its_next_step_and_reset_recovers() -> None:

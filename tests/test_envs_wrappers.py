@@ -195,6 +195,7 @@ def test_level_monitor_reports_the_unscaled_return_and_keeps_raw_info() -> None:
     assert terminated
     assert rewards == pytest.approx([0.05, 0, 0.02, 0, 0.02, 0, 0.02, 0])  # backtracking, then scaled
     assert infos[-1]["episode"] == {"return": 8.0, "length": 8}
+    assert [i["contest_return"] for i in infos] == [5, 2, 7, 4, 9, 6, 11, 8]  # unscaled, so far
     assert infos[2]["x"] == 3 and infos[2]["lives"] == 3 and infos[2]["level"] == LEVEL
 
 

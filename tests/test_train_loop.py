@@ -176,3 +176,31 @@ def test_a_killed_worker_reruns_its_episode() -> None:
     finished = [e for e in rec.episodes if e.episode.is_train]
     assert all(e.length_steps == EPISODE_STEPS for e in finished)
     assert len(loop.replay) == len(finished) * EPISODE_STEPS
+
+
+def test_evaluation_episodes_can_be_cut_short() -> None:
+    agent = tiny_agent()
+    curriculum = make_curriculum("rgc", TaskSpace({"level": LEVELS}), seed=3, options={"episodes_per_round": 2})
+    ref: list = []
+    recorder = Recorder(ref)
+    with EnvWorkers(ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS), num_envs=2, seed=5) as workers:
+        loop = TrainingLoop(
+            agent=agent,
+            curriculum=curriculum,
+            workers=workers,
+            counters=Counters(),
+            total_steps=40,
+            charge_eval_steps=False,
+            level_of=lambda task: task["level"],
+            hooks=recorder.hooks(),
+            eval_max_steps=3,
+        )
+        ref.append(loop)
+        loop.run()
+    evals = [e for e in recorder.episodes if not e.episode.is_train]
+    trains = [e for e in recorder.episodes if e.episode.is_train]
+    assert evals and all(e.length_steps == 3 for e in evals)
+    # The scripted env pays 1 per frame: 3 agent steps of 4 frames are worth 12.
+    assert all(e.contest_return == 12.0 for e in evals)
+    assert all(e.length_steps == EPISODE_STEPS for e in trains)
+    assert loop.counters.eval_steps == 3 * len(evals)
