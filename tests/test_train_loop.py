@@ -103,8 +103,11 @@ def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() ->
     assert len(finished) == 8
     assert all(e.kept for e in finished)
     assert all(e.length_steps == EPISODE_STEPS for e in finished)
-    # Every transition of the finished episodes is sampleable; the abandoned partial ones are not.
-    assert len(loop.replay) == 8 * EPISODE_STEPS
+    # Joint writes through: every transition of the finished episodes is sampleable, and of the two
+    # partial ones (8 and 7 steps) those whose 3-step window is complete.
+    n = loop.agent.config.n_step
+    assert not loop.staged
+    assert len(loop.replay) == 8 * EPISODE_STEPS + (8 - n + 1) + (7 - n + 1)
     assert loop.replay.open_episodes == 0
     assert loop.agent.steps == 95
     assert rec.updates == (95 - 40) // loop.agent.config.update_period_steps + 1
@@ -169,7 +172,9 @@ def test_a_killed_worker_reruns_its_episode() -> None:
 
         loop._iterate = iterate
 
-    loop, rec, _ = run_loop("joint", total_steps=60, before_run=kill_after_first_steps)
+    # EPOpt stages its episodes, so the killed one must leave nothing in the replay.
+    options = {"batch_episodes": 2, "warmup_fraction": 1.0}
+    loop, rec, _ = run_loop("epopt", total_steps=60, options=options, before_run=kill_after_first_steps)
     assert killed
     assert loop.counters.failed_episodes == 1
     assert loop.counters.train_steps == 60
@@ -180,7 +185,9 @@ def test_a_killed_worker_reruns_its_episode() -> None:
 
 def test_evaluation_episodes_can_be_cut_short() -> None:
     agent = tiny_agent()
-    curriculum = make_curriculum("rgc", TaskSpace({"level": LEVELS}), seed=3, options={"episodes_per_round": 2})
+    curriculum = make_curriculum(
+        "rgc", TaskSpace({"level": LEVELS}), seed=3, options={"episodes_per_round": 2}
+    )
     ref: list = []
     recorder = Recorder(ref)
     with EnvWorkers(ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS), num_envs=2, seed=5) as workers:

@@ -234,6 +234,10 @@ class Curriculum(ABC):
     name: ClassVar[str]
     """The registry name, also saved in the state to refuse a checkpoint of another curriculum."""
     sequential: ClassVar[bool]
+    selects_episodes: ClassVar[bool] = False
+    """True when :meth:`select` may drop training episodes (EPOpt): the trainer then stages each
+    episode until its round's training phase ends. Otherwise episodes write through to the replay
+    as they are played, so the learner sees fresh data at once."""
     """True: observe round t before asking for round t + 1. False: rounds may be prefetched."""
     options_type: ClassVar[type]
     """The options dataclass of this curriculum."""

@@ -62,6 +62,7 @@ class EPOpt(Curriculum):
 
     name = "epopt"
     sequential = False
+    selects_episodes = True
     options_type = EPOptOptions
 
     def probabilities(self) -> dict[str, np.ndarray]:

@@ -8,10 +8,11 @@ overlap; the order of actions, transitions and updates is still fixed by the see
 
 A round runs its phases in order (pre-evaluation, training, post-evaluation), each phase's episodes
 in parallel across workers; non-sequential curricula (Joint, EPOpt) have several rounds in flight so
-no worker idles. Training episodes are staged in the replay
-and committed or discarded as a whole when their round's training phase ends (the curriculum's
-``select``). The agent performs its updates per training agent step (``RainbowAgent.step``), so
-every curriculum gets the same number of updates for the same budget.
+no worker idles. When the curriculum may drop episodes (``selects_episodes``: EPOpt), training
+episodes are staged in the replay and committed or discarded as a whole when their round's training
+phase ends (the curriculum's ``select``); otherwise they write through as they are played. The
+agent performs its updates per training agent step (``RainbowAgent.step``), so every curriculum
+gets the same number of updates for the same budget.
 
 Checkpoints are taken between rounds: when one is due the trainer stops issuing rounds, lets the
 rounds in flight finish (training goes on meanwhile), and saves with nothing in flight, so a resumed
@@ -189,6 +190,8 @@ class TrainingLoop:
         self.rounds: list[RoundRun] = []
         self.draining = False
         self._pending_train_steps = 0
+        self.staged = curriculum.selects_episodes
+        """Stage training episodes until their round's ``select`` (EPOpt); else write through."""
 
     # --- budget ----------------------------------------------------------------------------------
     def remaining_steps(self) -> int:
@@ -230,7 +233,7 @@ class TrainingLoop:
             slot = self.slots[index]
             slot.obs, slot.steps = obs, 0
             if slot.episode.is_train:
-                slot.handle = self.replay.start_episode(obs)
+                slot.handle = self.replay.start_episode(obs, staged=self.staged)
 
     # --- one iteration --------------------------------------------------------------------------
     def _actions(self, indices: list[int], greedy: bool) -> dict[int, int]:
@@ -291,7 +294,8 @@ class TrainingLoop:
             self._finish(slot, cut)
 
     def _retry(self, slot: Slot) -> None:
-        """A worker died mid-episode: drop what it gathered and run that episode again."""
+        """A worker died mid-episode: drop what it gathered (a write-through episode keeps the
+        transitions it already wrote) and run that episode again."""
         if slot.handle is not None:
             self.replay.discard(slot.handle)
         self.counters.failed_episodes += 1
@@ -335,7 +339,10 @@ class TrainingLoop:
         """The round's training episodes are all done: the curriculum says which enter the replay."""
         keep = self.curriculum.select(run.round, [float(r) for r in run.returns["train"]])
         for index, (handle, kept) in enumerate(zip(run.handles, keep, strict=True)):
-            (self.replay.commit if kept else self.replay.discard)(handle)
+            if self.staged:
+                (self.replay.commit if kept else self.replay.discard)(handle)
+            elif not kept:
+                raise RuntimeError(f"{self.curriculum.name} dropped an episode but does not stage them")
             run.handles[index] = None
         for finished in sorted(run.finished_train, key=lambda f: f.step):
             finished.kept = bool(keep[finished.episode.index])
@@ -351,10 +358,11 @@ class TrainingLoop:
 
     # --- the run --------------------------------------------------------------------------------
     def _abandon_in_flight(self) -> None:
-        """End of budget: drop staged training episodes of rounds that did not finish."""
+        """End of budget: drop staged training episodes of rounds that did not finish (what a
+        write-through episode already wrote stays; its incomplete n-step windows are dropped)."""
         for run in self.rounds:
             for handle in run.handles:
-                if handle is not None:
+                if handle is not None and self.staged:
                     self.replay.discard(handle)
         for slot in self.slots:
             if slot.handle is not None:
