@@ -190,13 +190,14 @@ CPU = RainbowConfig(
     target_update_steps=2_000,
     replay_capacity=100_000,
 )
-"""Fast experiments on two CPU cores (a sweep of ~30 agents x 100k-200k steps in a few CPU-hours).
-The small encoder and 256 hidden units cut a learn step to about a quarter of the contest network's
-compute; one update every 4 agent steps (Hessel's ratio) keeps learning from dominating the step rate,
-so one core reaches several hundred agent steps/s; learning starts at 5k steps and the target syncs
-every 2k steps so that a 100k-step run spends most of its budget learning; a 100k-frame replay (0.7
-GB) holds the whole run. The larger lr (2.5e-4, the Nature DQN value) and gradient clipping at 10
-suit the few updates (25k-50k) such a run makes."""
+"""Fast experiments on two CPU cores (aim: a sweep of ~30 agents x 100k steps in a few CPU-hours).
+The small encoder and 256 hidden units cut a learn step to about a third of the contest network's
+compute (1.1 vs 3.4 GFLOP); one update every 4 agent steps (Hessel's ratio) keeps learning from
+dominating the step rate. Measured on this project's 2-core machine: 22-32 updates/s, so learning
+alone caps a run near 90-130 agent steps/s (end to end about 70), short of that aim. Learning starts
+at 5k steps and the target syncs every 2k steps so that a 100k-step run spends most of its budget
+learning; a 100k-frame replay (0.7 GB) holds the whole run. The larger lr (2.5e-4, the Nature DQN
+value) and gradient clipping at 10 suit the few updates (25k-50k) such a run makes."""
 
 PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU}
 """The named presets."""

@@ -235,8 +235,12 @@ def evaluate(
     backend: str | None = None,
     out_dir: Path | None = None,
     video: bool = False,
+    time_limit_steps: int | None = None,
 ) -> Evaluation:
-    """Evaluate the agent of ``source`` (run directory or checkpoint) and write its results."""
+    """Evaluate the agent of ``source`` (run directory or checkpoint) and write its results.
+
+    ``time_limit_steps`` overrides the run's episode time limit (default: the run's, 4,500 agent
+    steps, as the contest scored); shorter limits are for quick looks, not for reported results."""
     if episodes_per_level < 1:
         raise ConfigError(f"--episodes must be at least 1, got {episodes_per_level}")
     if num_envs < 1:
@@ -245,7 +249,10 @@ def evaluate(
     agent, config = load_agent(checkpoint, device)
     split_source = run.split if run is not None else config.split
     chosen = select_levels(levels, split_source)
-    factory = EnvFactory(backend=backend or config.backend, options=config.env)
+    env_options = config.env
+    if time_limit_steps is not None:
+        env_options = dataclasses.replace(env_options, time_limit_steps=time_limit_steps)
+    factory = EnvFactory(backend=backend or config.backend, options=env_options)
     jobs = [(lvl, set_name, e) for lvl, set_name in chosen for e in range(episodes_per_level)]
     results, frames = run_episodes(
         agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video
@@ -264,6 +271,7 @@ def evaluate(
         "seed": seed,
         "num_envs": num_envs,
         "episodes_per_level": episodes_per_level,
+        "time_limit_steps": env_options.time_limit_steps,
         "levels": levels if isinstance(levels, str) else list(levels),
     }
     atomic_write_json(

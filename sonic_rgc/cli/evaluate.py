@@ -35,6 +35,8 @@ class EvaluateArgs:
     """Where to write the results (default RUN_DIR/eval/<checkpoint>-<levels>)."""
     video: bool = False
     """Write a GIF of the agent's view of the first episode on each level."""
+    time_limit_steps: int | None = None
+    """Episode time limit in agent steps (default: the run's, 4,500 as the contest scored)."""
 
 
 def format_table(evaluation: Evaluation) -> str:
@@ -68,6 +70,7 @@ def run(argv: list[str]) -> Evaluation:
         backend=args.backend,
         out_dir=args.out_dir,
         video=args.video,
+        time_limit_steps=args.time_limit_steps,
     )
     print(format_table(evaluation))
     print(f"results: {evaluation.out_dir}")

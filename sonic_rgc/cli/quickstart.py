@@ -24,10 +24,15 @@ class QuickstartArgs:
 
     run_dir: Path = Path("runs/quickstart")
     """Run directory (overwritten on every quickstart)."""
-    total_steps: int = 15_000
+    total_steps: int = 10_000
     """Training budget in agent steps."""
     episodes: int = 1
     """Evaluation episodes per level."""
+    curriculum_eval_max_steps: int = 300
+    """Cut RgC's pre/post evaluation episodes after this many agent steps."""
+    eval_time_limit_steps: int = 1_000
+    """Time limit of the final evaluation episodes (a quick look; reported results play the full
+    4,500-step episodes)."""
     curriculum: str = "rgc"
     """joint, epopt or rgc."""
     split: str = "sonic1-split1"
@@ -47,9 +52,15 @@ def run(argv: list[str]) -> None:
         total_steps=args.total_steps,
         seed=args.seed,
         checkpoint_interval_steps=max(1, args.total_steps // 2),
+        eval_max_steps=args.curriculum_eval_max_steps,
     )
     run_dir = train(config, args.run_dir, force=True)
-    evaluation = evaluate(run_dir.root, levels="all", episodes_per_level=args.episodes)
+    evaluation = evaluate(
+        run_dir.root,
+        levels="all",
+        episodes_per_level=args.episodes,
+        time_limit_steps=args.eval_time_limit_steps,
+    )
     print(format_table(evaluation))
     print(f"run directory: {run_dir.root} (tensorboard --logdir {run_dir.tensorboard})")
 

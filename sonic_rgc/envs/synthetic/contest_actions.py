@@ -9,17 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from sonic_rgc.envs.synthetic.env import BUTTONS, buttons_to_bits
+from sonic_rgc.envs.wrappers import SONIC_ACTIONS
 
-#: [LEFT], [RIGHT], [LEFT, DOWN], [RIGHT, DOWN], [DOWN], [DOWN, B], [B] (REFERENCE section 3).
-ACTION_BUTTONS: tuple[tuple[str, ...], ...] = (
-    ("LEFT",),
-    ("RIGHT",),
-    ("LEFT", "DOWN"),
-    ("RIGHT", "DOWN"),
-    ("DOWN",),
-    ("DOWN", "B"),
-    ("B",),
-)
+#: [LEFT], [RIGHT], [LEFT, DOWN], [RIGHT, DOWN], [DOWN], [DOWN, B], [B]: SonicDiscretizer's combinations.
+ACTION_BUTTONS: tuple[tuple[str, ...], ...] = SONIC_ACTIONS
 LEFT, RIGHT, LEFT_DOWN, RIGHT_DOWN, DOWN, DOWN_B, B = range(len(ACTION_BUTTONS))
 FRAME_SKIP = 4  # frames per agent step (the contest's frame skip)
 
