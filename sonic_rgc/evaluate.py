@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -281,8 +280,3 @@ def evaluate(
     for name, level_frames in frames.items():
         _write_gif(out_dir / f"{Level.parse(name).state}.gif", level_frames)
     return Evaluation(out_dir, results, summary)
-
-
-def read_levels(path: Path) -> list[dict]:
-    """The per-level results of a finished evaluation (``levels.json``)."""
-    return json.loads(Path(path).read_text(encoding="utf-8"))["levels"]

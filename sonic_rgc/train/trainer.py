@@ -73,9 +73,8 @@ def level_task_space(split: Split) -> TaskSpace:
     return TaskSpace({"level": list(split.train)})
 
 
-def resolve_config(config: TrainConfig, split: Split) -> TrainConfig:
-    """Fill in what the user left to defaults: resolved backend and curriculum options."""
-    backend, _ = resolve_backend(config.backend, split)
+def resolve_config(config: TrainConfig, backend: str) -> TrainConfig:
+    """Fill in what the user left to defaults: the resolved backend and every curriculum option."""
     options = dataclasses.asdict(make_options(config.curriculum, config.curriculum_options or None))
     return dataclasses.replace(config, backend=backend, curriculum_options=options).validate()
 
@@ -134,6 +133,11 @@ class Run:
             records = checkpoint["records"]
         except (KeyError, TypeError, RuntimeError) as exc:
             raise CheckpointError(f"checkpoint is incomplete or from another kind of run ({exc!r})") from exc
+        self._rate_mark = (time.perf_counter(), self.counters.train_steps)
+        # Fresh env randomness for the continuation (derived, so a resume is itself reproducible).
+        self.worker_seed = int(
+            np.random.SeedSequence([self.worker_seed, self.counters.train_steps]).generate_state(1)[0]
+        )
         CsvRecord.truncate(self.run.episodes, int(records["episodes_bytes"]))
         CsvRecord.truncate(self.run.curriculum, int(records["curriculum_bytes"]))
         if "replay" not in checkpoint["agent"]:
@@ -335,7 +339,7 @@ def train(
     config = config.validate()
     split = load_split(config.split)
     backend, reason = resolve_backend(config.backend, split)
-    resolved = resolve_config(config, split)
+    resolved = resolve_config(config, backend)
     device = resolve_device(config.device)
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config)
     run = create_run_dir(run_dir, force=force)
