@@ -10,6 +10,7 @@ agent's view of one episode per level.
 from __future__ import annotations
 
 import collections
+import csv
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -196,8 +197,6 @@ def summarise(results: list[EpisodeResult]) -> list[LevelResult]:
 
 
 def _write_csv(path: Path, rows: list) -> None:
-    import csv
-
     columns = [f.name for f in dataclasses.fields(rows[0])] if rows else []
     with atomic_open(path, "w") as fh:
         writer = csv.writer(fh, lineterminator="\n")

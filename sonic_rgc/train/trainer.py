@@ -101,7 +101,7 @@ class Run:
             config.curriculum,
             self.task_space,
             seeds["curriculum"],
-            make_options(config.curriculum, config.curriculum_options),
+            config.curriculum_options,
         )
         obs_shape = (config.env.frame_stack, 84, 84)
         self.agent = RainbowAgent(
