@@ -1,0 +1,307 @@
+"""Read a sweep directory (or a folder of run directories) into one record per run.
+
+Only what the evaluation wrote is read (``eval/final-<set>/levels.csv`` and the learning-curve points
+``eval/step_<N>-test/levels.csv``), checked against the run's ``split.csv``: a run whose results are
+absent or cover only some of its levels is *reported* as missing (with what is missing), never
+silently dropped, so a half-finished sweep cannot pass for a finished one.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sonic_rgc.results.errors import NotASweepError, ResultsError
+
+JOINT_LABEL = "joint"
+"""The label every other curriculum is normalised by (Joint = 1.0)."""
+
+LEVEL_SETS = ("train", "test")
+"""The level sets a run is evaluated on at the end of training."""
+
+_CURVE_DIR = re.compile(r"^step_(\d+)-test$")
+_VERSION_SUFFIX = re.compile(r"-v\d+$")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The evaluation results of one run.
+
+    ``returns[set][level]`` is the level's mean return over the evaluation episodes (``levels.csv``
+    ``mean_return``); only level sets whose results cover every level of the set are present.
+    ``curve[step][level]`` holds the test-level mean returns of the periodic checkpoint at ``step``
+    training agent steps, plus the final checkpoint at ``total_steps``.
+    """
+
+    name: str
+    path: Path
+    split: str
+    game: str
+    label: str
+    seed: int | None
+    total_steps: int | None
+    returns: Mapping[str, Mapping[str, float]]
+    curve: Mapping[int, Mapping[str, float]] = field(default_factory=dict)
+
+    def score(self, level_set: str) -> float:
+        """The agent's score on a level set: the mean over its levels of the per-level mean return.
+
+        Every level is evaluated for the same number of episodes, so this is also the mean over all
+        the set's evaluation episodes.
+        """
+        values = list(self.returns[level_set].values())
+        return sum(values) / len(values)
+
+
+@dataclass(frozen=True)
+class MissingRun:
+    """A planned (or present) run whose results are incomplete, and what is missing."""
+
+    name: str
+    split: str
+    label: str
+    seed: int | None
+    missing: tuple[str, ...]
+    state: str | None = None
+    """The sweep's status.json state (done / failed / pending) when it records one."""
+    error: str | None = None
+    """The tail of the run's error from status.json, when it failed."""
+
+    def describe(self) -> str:
+        """One line for the user: the run, its state and what is missing."""
+        state = f" [{self.state}]" if self.state else ""
+        error = (
+            f" (error: {self.error.strip().splitlines()[-1]})" if self.error and self.error.strip() else ""
+        )
+        return f"{self.name}{state}: missing {'; '.join(self.missing)}{error}"
+
+
+@dataclass(frozen=True)
+class SweepResults:
+    """Every run's results in one folder, the runs with missing results, and the labels in order."""
+
+    root: Path
+    runs: tuple[RunResult, ...]
+    missing: tuple[MissingRun, ...]
+    labels: tuple[str, ...]
+    """Joint first, then the other labels in the order the sweep planned them (else sorted)."""
+    from_sweep: bool
+    """True when read from a sweep.json; False for a plain folder of run directories."""
+
+
+def split_stem(split: str) -> str:
+    """A split's short name: ``sonic1-split1`` for ``sonic1-split1`` and for ``path/sonic1-split1.csv``."""
+    name = Path(split).name
+    return name[: -len(".csv")] if name.endswith(".csv") else name
+
+
+def _level_key(level: str) -> tuple[str, str]:
+    """(game without its ``-vN`` suffix, state) of a ``GAME[-v0]/STATE`` level name."""
+    game, _, state = level.rpartition("/")
+    return _VERSION_SUFFIX.sub("", game), state
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ResultsError(f"{path} is not valid JSON ({exc}); rewrite or remove it") from exc
+
+
+def _read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        absent = [c for c in required if c not in (reader.fieldnames or ())]
+        if absent:
+            raise ResultsError(
+                f"{path} lacks the column(s) {', '.join(absent)}; it is not a file written by "
+                "sonic-rgc (re-run the evaluation or training that writes it)"
+            )
+        return list(reader)
+
+
+def _read_split(run_dir: Path) -> dict[str, list[tuple[str, str]]]:
+    """The run's levels per set, as (game without version, state) keys, in the split's order."""
+    levels: dict[str, list[tuple[str, str]]] = {s: [] for s in LEVEL_SETS}
+    for row in _read_rows(run_dir / "split.csv", ("game", "state", "set")):
+        if row["set"] in levels:
+            levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
+    return levels
+
+
+def _read_levels(path: Path, expected: list[tuple[str, str]]) -> tuple[dict[str, float] | None, str | None]:
+    """Per-level mean returns of one ``levels.csv``, or None and why when it does not cover ``expected``."""
+    if not path.exists():
+        return None, f"{path.parent.name}/levels.csv"
+    returns: dict[str, float] = {}
+    for row in _read_rows(path, ("level", "mean_return")):
+        try:
+            returns[row["level"]] = float(row["mean_return"])
+        except ValueError:
+            raise ResultsError(
+                f"{path}: mean_return {row['mean_return']!r} of level {row['level']} is not a number; "
+                "re-run the evaluation"
+            ) from None
+    present = {_level_key(level) for level in returns}
+    lacking = [f"{g}/{s}" for g, s in expected if (g, s) not in present]
+    if lacking:
+        return None, f"{path.parent.name}/levels.csv lacks level(s) {', '.join(lacking)}"
+    wanted = set(expected)
+    return {level: r for level, r in returns.items() if _level_key(level) in wanted}, None
+
+
+def _status_entry(status: Any, name: str) -> dict[str, Any]:
+    """The run's entry in status.json, whether runs are kept in a mapping or a list, or {}."""
+    runs = status.get("runs", status) if isinstance(status, dict) else status
+    if isinstance(runs, dict):
+        entry = runs.get(name)
+    elif isinstance(runs, list):
+        entry = next((r for r in runs if isinstance(r, dict) and r.get("name") == name), None)
+    else:
+        entry = None
+    return entry if isinstance(entry, dict) else {}
+
+
+def read_run(
+    run_dir: Path, *, name: str, split: str, label: str, seed: int | None
+) -> tuple[RunResult | None, list[str]]:
+    """One run's results and the list of what is missing (empty when complete).
+
+    Returns None for the result when nothing usable is there: training did not finish (no DONE
+    marker) or neither set has its final evaluation.
+    """
+    if not (run_dir / "config.json").exists():
+        return None, ["the run directory" if not run_dir.exists() else "config.json (training never started)"]
+    if not (run_dir / "split.csv").exists():
+        return None, ["split.csv"]
+    config = _read_json(run_dir / "config.json")
+    levels = _read_split(run_dir)
+    if not (run_dir / "DONE").exists():
+        return None, ["the DONE marker (training did not finish; its results are not used)"]
+    missing: list[str] = []
+    returns: dict[str, dict[str, float]] = {}
+    for level_set in LEVEL_SETS:
+        if not levels[level_set]:
+            continue
+        got, why = _read_levels(run_dir / "eval" / f"final-{level_set}" / "levels.csv", levels[level_set])
+        if got is None:
+            missing.append(f"eval/{why}")
+        else:
+            returns[level_set] = got
+    total_steps = config.get("total_steps")
+    curve: dict[int, dict[str, float]] = {}
+    eval_dir = run_dir / "eval"
+    for point in sorted(eval_dir.iterdir()) if eval_dir.is_dir() else []:
+        match = _CURVE_DIR.match(point.name)
+        if match:
+            got, why = _read_levels(point / "levels.csv", levels["test"])
+            if got is None:
+                missing.append(f"eval/{why} (learning-curve point)")
+            else:
+                curve[int(match.group(1))] = got
+    if "test" in returns and curve and isinstance(total_steps, int):
+        curve[total_steps] = dict(returns["test"])
+    if not returns:
+        return None, missing
+    games = sorted({g for pairs in levels.values() for g, _ in pairs})
+    result = RunResult(
+        name=name,
+        path=run_dir,
+        split=split_stem(split),
+        game="+".join(games),
+        label=label,
+        seed=seed,
+        total_steps=total_steps if isinstance(total_steps, int) else None,
+        returns=returns,
+        curve=curve,
+    )
+    return result, missing
+
+
+def _ordered_labels(planned: list[str]) -> tuple[str, ...]:
+    seen = dict.fromkeys([JOINT_LABEL, *planned]) if JOINT_LABEL in planned else dict.fromkeys(planned)
+    return tuple(seen)
+
+
+def load_sweep(root: str | Path) -> SweepResults:
+    """Every run's results under ``root``: a sweep directory (with sweep.json) or a folder of runs.
+
+    Without sweep.json every sub-folder holding a config.json is a run, labelled by its config's
+    ``curriculum``.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise NotASweepError(f"{root} is not a directory; give a sweep directory (one with sweep.json)")
+    if (root / "sweep.json").exists():
+        return _load_planned(root)
+    if (root / "config.json").exists():
+        raise NotASweepError(
+            f"{root} is a single run directory, not a sweep; give the sweep directory (with sweep.json) "
+            "or a folder of run directories (figure6 draws one run's curriculum)"
+        )
+    return _load_plain(root)
+
+
+def _load_planned(root: Path) -> SweepResults:
+    plan = _read_json(root / "sweep.json")
+    planned = plan.get("runs") if isinstance(plan, dict) else None
+    if not isinstance(planned, list):
+        raise NotASweepError(f"{root / 'sweep.json'} has no list of runs; it is not a sonic-rgc sweep plan")
+    status = _read_json(root / "status.json") if (root / "status.json").exists() else {}
+    runs: list[RunResult] = []
+    missing: list[MissingRun] = []
+    for entry in planned:
+        try:
+            name, split, label = str(entry["name"]), str(entry["split"]), str(entry["label"])
+        except (KeyError, TypeError):
+            raise NotASweepError(
+                f"{root / 'sweep.json'}: run entry {entry!r} lacks name, split or label; "
+                "re-create the sweep plan with the sweep command"
+            ) from None
+        seed = entry.get("seed")
+        result, lacking = read_run(root / "runs" / name, name=name, split=split, label=label, seed=seed)
+        if result is not None:
+            runs.append(result)
+        if lacking:
+            state = _status_entry(status, name)
+            missing.append(
+                MissingRun(
+                    name=name,
+                    split=split_stem(split),
+                    label=label,
+                    seed=seed,
+                    missing=tuple(lacking),
+                    state=state.get("state"),
+                    error=state.get("error"),
+                )
+            )
+    labels = _ordered_labels([str(e["label"]) for e in planned])
+    return SweepResults(root, tuple(runs), tuple(missing), labels, from_sweep=True)
+
+
+def _load_plain(root: Path) -> SweepResults:
+    run_dirs = sorted(p for p in root.iterdir() if p.is_dir() and (p / "config.json").exists())
+    if not run_dirs:
+        raise NotASweepError(
+            f"{root} holds no sweep.json and no run directories (sub-folders with config.json); "
+            "give the sweep directory the sweep command wrote"
+        )
+    runs: list[RunResult] = []
+    missing: list[MissingRun] = []
+    labels: list[str] = []
+    for run_dir in run_dirs:
+        config = _read_json(run_dir / "config.json")
+        label, split = str(config.get("curriculum", "?")), str(config.get("split", "?"))
+        seed = config.get("seed")
+        labels.append(label)
+        result, lacking = read_run(run_dir, name=run_dir.name, split=split, label=label, seed=seed)
+        if result is not None:
+            runs.append(result)
+        if lacking:
+            missing.append(MissingRun(run_dir.name, split_stem(split), label, seed, tuple(lacking)))
+    return SweepResults(root, tuple(runs), tuple(missing), _ordered_labels(sorted(labels)), from_sweep=False)

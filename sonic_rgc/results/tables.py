@@ -1,0 +1,73 @@
+"""The Figure 2 table as a tidy CSV (one row per game, split, level set, label) and as Markdown."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from sonic_rgc.fsutil import atomic_open, atomic_write_text
+from sonic_rgc.results.aggregate import Estimate
+from sonic_rgc.results.load import MissingRun
+
+CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
+"""Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
+iqm_ci_low, iqm_ci_high, mean_return, joint_mean_return."""
+
+
+def write_csv(rows: Sequence[Estimate], path: str | Path) -> Path:
+    """Write the table's rows to ``path`` (atomically); NaN (undefined) values are left empty."""
+    path = Path(path)
+    with atomic_open(path, "w") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(CSV_COLUMNS)
+        for row in rows:
+            writer.writerow(
+                "" if isinstance(v, float) and math.isnan(v) else v for v in dataclasses.astuple(row)
+            )
+    return path
+
+
+def _interval(point: float, low: float, high: float) -> str:
+    if math.isnan(point):
+        return "n/a"
+    return f"{point:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def markdown(rows: Sequence[Estimate]) -> str:
+    """A Markdown table: ratio to Joint and IQM with their 95% CIs, agent counts, raw mean returns."""
+    lines = [
+        "| game | split | set | label | agents (Joint) | mean / Joint [95% CI] | IQM [95% CI] "
+        "| mean return | Joint mean return |",
+        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.game} | {r.split} | {r.level_set} | {r.label} | {r.n_agents} ({r.n_joint}) "
+            f"| {_interval(r.mean_ratio, r.ci_low, r.ci_high)} "
+            f"| {_interval(r.iqm, r.iqm_ci_low, r.iqm_ci_high)} "
+            f"| {r.mean_return:.1f} | {r.joint_mean_return:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def missing_markdown(missing: Sequence[MissingRun]) -> str:
+    """A Markdown list of the runs whose results are missing (empty string when none are)."""
+    if not missing:
+        return ""
+    return "".join(f"- {m.describe()}\n" for m in missing)
+
+
+def write_markdown(
+    rows: Sequence[Estimate], path: str | Path, missing: Sequence[MissingRun] = (), notes: Sequence[str] = ()
+) -> Path:
+    """Write the Markdown table, then the missing runs and notes (if any), to ``path`` atomically."""
+    text = markdown(rows)
+    if missing:
+        text += f"\nRuns with missing results ({len(missing)}):\n\n{missing_markdown(missing)}"
+    if notes:
+        text += "\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes)
+    atomic_write_text(path, text)
+    return Path(path)

@@ -1,0 +1,135 @@
+"""Reading sweep directories and folders of runs into per-run results; missing results are reported."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sonic_rgc.results import NotASweepError, load_sweep
+from sonic_rgc.results.testing import run_name, write_run, write_sweep
+
+
+def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> None:
+    planned = [("toy-split", "joint", 0), ("toy-split", "joint", 1), ("toy-split", "rgc", 0)]
+    planned += [("toy-split", "rgc", 1), ("toy-split", "rgc", 2), ("toy-split", "rgc", 3)]
+    write_sweep(
+        tmp_path, planned, status={"toy-split-rgc-s1": {"state": "failed", "error": "boom\nValueError: x"}}
+    )
+    runs = tmp_path / "runs"
+    write_run(runs / "toy-split-joint-s0", train={"A.Act1": 10, "A.Act2": 20}, test={"B.Act1": 5}, seed=0)
+    write_run(runs / "toy-split-joint-s1", train={"A.Act1": 30, "A.Act2": 40}, test={"B.Act1": 7}, seed=1)
+    write_run(
+        runs / "toy-split-rgc-s0", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 3}, test={"B.Act1": 9}
+    )
+    # rgc-s1: no directory at all; rgc-s2: test results lack a level; rgc-s3: training never finished.
+    write_run(runs / "toy-split-rgc-s2", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 3}, test={})
+    write_run(runs / "toy-split-rgc-s3", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 3}, done=False)
+
+    results = load_sweep(tmp_path)
+
+    assert results.from_sweep
+    assert results.labels == ("joint", "rgc")
+    by_name = {r.name: r for r in results.runs}
+    assert set(by_name) == {
+        "toy-split-joint-s0",
+        "toy-split-joint-s1",
+        "toy-split-rgc-s0",
+        "toy-split-rgc-s2",
+    }
+    joint0 = by_name["toy-split-joint-s0"]
+    assert joint0.game == "SonicTheHedgehog-Genesis"
+    assert (joint0.split, joint0.label, joint0.seed) == ("toy-split", "joint", 0)
+    assert joint0.returns["train"] == {
+        "SonicTheHedgehog-Genesis-v0/A.Act1": 10.0,
+        "SonicTheHedgehog-Genesis-v0/A.Act2": 20.0,
+    }
+    assert joint0.score("train") == 15.0 and joint0.score("test") == 5.0
+    assert set(by_name["toy-split-rgc-s2"].returns) == {"train"}  # the complete set is still used
+
+    missing = {m.name: m for m in results.missing}
+    assert set(missing) == {"toy-split-rgc-s1", "toy-split-rgc-s2", "toy-split-rgc-s3"}
+    assert missing["toy-split-rgc-s1"].state == "failed"
+    assert "the run directory" in missing["toy-split-rgc-s1"].describe()
+    assert "ValueError: x" in missing["toy-split-rgc-s1"].describe()
+    assert (
+        "final-test/levels.csv lacks level(s) SonicTheHedgehog-Genesis/B.Act1"
+        in missing["toy-split-rgc-s2"].describe()
+    )
+    assert "DONE" in missing["toy-split-rgc-s3"].describe()
+
+
+def test_a_plain_folder_of_runs_is_labelled_by_curriculum(tmp_path: Path) -> None:
+    write_run(
+        tmp_path / "a", curriculum="rgc", split="splits/sonic1-split1.csv", train={"A.Act1": 1, "A.Act2": 2}
+    )
+    write_run(tmp_path / "b", curriculum="joint", split="sonic1-split1", test={"B.Act1": 4})
+    (tmp_path / "not-a-run").mkdir()
+
+    results = load_sweep(tmp_path)
+
+    assert not results.from_sweep
+    assert results.labels == ("joint", "rgc")
+    assert {(r.name, r.label, r.split) for r in results.runs} == {
+        ("a", "rgc", "sonic1-split1"),
+        ("b", "joint", "sonic1-split1"),
+    }
+    assert {m.name: m.missing for m in results.missing} == {
+        "a": ("eval/final-test/levels.csv",),
+        "b": ("eval/final-train/levels.csv",),
+    }
+
+
+def test_learning_curve_points_end_at_the_final_evaluation(tmp_path: Path) -> None:
+    write_sweep(tmp_path, [("toy-split", "joint", 0)])
+    write_run(
+        tmp_path / "runs" / run_name("toy-split", "joint", 0),
+        total_steps=900,
+        train={"A.Act1": 1, "A.Act2": 2},
+        test={"B.Act1": 30},
+        curve={300: {"B.Act1": 10}, 600: {"B.Act1": 20}},
+    )
+    (run,) = load_sweep(tmp_path).runs
+    assert {step: list(v.values()) for step, v in run.curve.items()} == {
+        300: [10.0],
+        600: [20.0],
+        900: [30.0],
+    }
+
+
+def test_split_games_without_version_suffix_match_levels(tmp_path: Path) -> None:
+    run_dir = write_run(tmp_path / "r", train={"A.Act1": 1, "A.Act2": 2}, test={"B.Act1": 3})
+    (run_dir / "split.csv").write_text(
+        "game,state,set\nSonicTheHedgehog-Genesis,A.Act1,train\nSonicTheHedgehog-Genesis,A.Act2,train\n"
+        "SonicTheHedgehog-Genesis,B.Act1,test\n",
+        encoding="utf-8",
+    )
+    (run,) = load_sweep(tmp_path).runs
+    assert run.score("train") == 1.5 and run.score("test") == 3.0
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty", "run", "bad-plan"])
+def test_folders_that_are_not_sweeps_are_rejected(tmp_path: Path, kind: str) -> None:
+    target = tmp_path / "x"
+    if kind == "empty":
+        target.mkdir()
+    elif kind == "run":
+        write_run(target, train={"A.Act1": 1, "A.Act2": 2})
+    elif kind == "bad-plan":
+        target.mkdir()
+        (target / "sweep.json").write_text('{"splits": []}', encoding="utf-8")
+    with pytest.raises(NotASweepError, match="sweep"):
+        load_sweep(target)
+
+
+def test_the_results_package_imports_neither_torch_nor_the_environments() -> None:
+    code = (
+        "import sys, sonic_rgc.results, sonic_rgc.results.testing; "
+        "bad = [m for m in ('torch', 'sonic_rgc.envs', 'stable_retro', 'rainbow') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
+    repo = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=repo, timeout=60)
+    assert proc.returncode == 0, proc.stderr
