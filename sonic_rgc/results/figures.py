@@ -1,0 +1,193 @@
+"""Figure 2 (bars relative to Joint), learning curves, and Figure 6 (a run's curriculum heat-map).
+
+Figures are built on ``matplotlib.figure.Figure`` (Agg canvas, no pyplot state, no display needed)
+and each is written as PNG and PDF, atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from scipy import stats
+
+from sonic_rgc.fsutil import atomic_open
+from sonic_rgc.results.aggregate import DEFAULT_REPS, Estimate
+from sonic_rgc.results.errors import NotASweepError, ResultsError
+from sonic_rgc.results.load import LEVEL_SETS, SweepResults
+
+FORMATS = ("png", "pdf")
+"""Every figure is written in each of these formats."""
+
+
+def save_figure(fig: Figure, stem: str | Path) -> list[Path]:
+    """Write ``fig`` to ``stem.png`` and ``stem.pdf`` (atomically); returns the paths."""
+    paths = []
+    for fmt in FORMATS:
+        path = Path(f"{stem}.{fmt}")
+        with atomic_open(path, "wb") as fh:
+            fig.savefig(fh, format=fmt, dpi=150, bbox_inches="tight")
+        paths.append(path)
+    return paths
+
+
+def _count(counts: Sequence[int]) -> str:
+    low, high = min(counts), max(counts)
+    return f"n={low}" if low == high else f"n={low}-{high}"
+
+
+def _short_game(game: str) -> str:
+    """``SonicTheHedgehog2`` for ``SonicTheHedgehog2-Genesis``: the platform only widens the tick labels."""
+    return "+".join(g.removesuffix("-Genesis") for g in game.split("+"))
+
+
+def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = ()) -> list[Path]:
+    """Bars of mean return relative to Joint per game/split, a panel per level set, CI error bars."""
+    if not rows:
+        raise ResultsError("there are no estimates to draw; aggregate a sweep with results first")
+    groups = list(dict.fromkeys((r.game, r.split) for r in rows))
+    order = list(dict.fromkeys([*labels, *(r.label for r in rows)]))
+    order = [label for label in order if any(r.label == label for r in rows)]
+    sets = [s for s in LEVEL_SETS if any(r.level_set == s for r in rows)]
+    by_key = {(r.game, r.split, r.level_set, r.label): r for r in rows}
+    width = 0.8 / len(order)
+    fig = Figure(figsize=(max(4.0, 1.2 + 1.8 * len(groups)) * len(sets), 4.2))
+    axes = fig.subplots(1, len(sets), sharey=True, squeeze=False)[0]
+    colours = [f"C{i}" for i in range(len(order))]
+    for ax, level_set in zip(axes, sets, strict=True):
+        for i, label in enumerate(order):
+            xs, ys, err_low, err_high = [], [], [], []
+            for g, (game, split) in enumerate(groups):
+                row = by_key.get((game, split, level_set, label))
+                if row is None or math.isnan(row.mean_ratio):
+                    continue
+                xs.append(g - 0.4 + width * (i + 0.5))
+                ys.append(row.mean_ratio)
+                err_low.append(row.mean_ratio - row.ci_low)
+                err_high.append(row.ci_high - row.mean_ratio)
+            counts = [r.n_agents for r in rows if r.label == label]
+            ax.bar(
+                xs, ys, width, yerr=[err_low, err_high], capsize=3, color=colours[i],
+                label=f"{label} ({_count(counts)})",
+            )  # fmt: skip
+        ax.axhline(1.0, color="black", linestyle="--", linewidth=1, label="Joint = 1.0")
+        ticks = [f"{_short_game(game)}\n{split}" for game, split in groups]
+        ax.set_xticks(range(len(groups)), labels=ticks, fontsize=8)
+        ax.set_title(f"{level_set} levels")
+        ax.set_xlabel("game / split")
+    axes[0].set_ylabel("mean return relative to Joint (95% CI)")
+    axes[-1].legend(fontsize=8, loc="best")
+    fig.suptitle("Figure 2: performance normalised by Joint")
+    return save_figure(fig, stem)
+
+
+def _mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Mean of agent scores and its percentile bootstrap 95% CI (the mean itself for < 2 distinct values)."""
+    mean = float(values.mean())
+    if len(values) < 2 or np.ptp(values) == 0:
+        return mean, mean, mean
+    ci = stats.bootstrap(
+        (values,), np.mean, n_resamples=reps, confidence_level=0.95, method="percentile", rng=rng
+    ).confidence_interval
+    return mean, float(ci.low), float(ci.high)
+
+
+def learning_curves(
+    results: SweepResults, stem: str | Path, *, reps: int = DEFAULT_REPS, seed: int = 0
+) -> list[Path] | None:
+    """Test-level return per label over training (mean over agents, shaded 95% CI), a panel per game/split.
+
+    Returns None when no run has learning-curve points (a sweep run with curve_points = 0).
+    """
+    curved = [run for run in results.runs if run.curve]
+    if not curved:
+        return None
+    groups = list(dict.fromkeys((run.game, run.split) for run in curved))
+    order = [label for label in results.labels if any(run.label == label for run in curved)]
+    order += sorted({run.label for run in curved} - set(order))
+    rng = np.random.default_rng(seed)
+    fig = Figure(figsize=(5.0 * len(groups), 3.8))
+    axes = fig.subplots(1, len(groups), squeeze=False)[0]
+    for ax, (game, split) in zip(axes, groups, strict=True):
+        for i, label in enumerate(order):
+            runs = [r for r in curved if (r.game, r.split, r.label) == (game, split, label)]
+            if not runs:
+                continue
+            steps = sorted({step for run in runs for step in run.curve})
+            points = []
+            for step in steps:
+                scores = np.array([np.mean(list(r.curve[step].values())) for r in runs if step in r.curve])
+                points.append(_mean_band(scores, reps, rng))
+            mean, low, high = (np.array(column) for column in zip(*points, strict=True))
+            ax.plot(steps, mean, marker="o", markersize=3, color=f"C{i}", label=f"{label} (n={len(runs)})")
+            ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.2, linewidth=0)
+        ax.set_title(f"{game} {split}: held-out levels", fontsize=9)
+        ax.set_xlabel("training agent steps")
+        ax.set_ylabel("mean test return (95% CI)")
+        ax.legend(fontsize=8)
+    return save_figure(fig, stem)
+
+
+def read_curriculum(run_dir: str | Path) -> tuple[list[int], list[str], np.ndarray]:
+    """A run's logged sampling probabilities: steps, arm names, and probabilities [steps x arms].
+
+    Arms are named by their value (the level's state) when the curriculum has one task variable,
+    else ``variable=value``; an arm not logged at some step is NaN there.
+    """
+    run_dir = Path(run_dir)
+    path = run_dir / "curriculum.csv"
+    if not (run_dir / "config.json").exists():
+        raise NotASweepError(
+            f"{run_dir} is not a sonic-rgc run directory (no config.json); give a folder train.py wrote"
+        )
+    if not path.exists():
+        raise ResultsError(
+            f"{path} does not exist: the run logged no curriculum probabilities yet "
+            "(they are written every --log-interval-steps)"
+        )
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        if not {"step", "variable", "value", "probability"} <= set(reader.fieldnames or ()):
+            raise ResultsError(f"{path} lacks the columns step,variable,value,probability")
+        rows = list(reader)
+    if not rows:
+        raise ResultsError(f"{path} has no rows yet: the run logged no curriculum probabilities")
+    variables = list(dict.fromkeys(row["variable"] for row in rows))
+    table: dict[int, dict[str, float]] = {}
+    arms: dict[str, None] = {}
+    for row in rows:
+        arm = row["value"] if len(variables) == 1 else f"{row['variable']}={row['value']}"
+        arms[arm] = None
+        try:
+            table.setdefault(int(row["step"]), {})[arm] = float(row["probability"])
+        except ValueError:
+            raise ResultsError(f"{path}: row {row} has a non-numeric step or probability") from None
+    steps = sorted(table)
+    names = list(arms)
+    probs = np.array([[table[s].get(a, np.nan) for a in names] for s in steps], dtype=float)
+    return steps, names, probs
+
+
+def figure6(run_dir: str | Path, stem: str | Path) -> list[Path]:
+    """Heat-map of one run's curriculum probabilities per level (y) over training steps (x)."""
+    steps, names, probs = read_curriculum(run_dir)
+    edges = np.array(steps, dtype=float)
+    if len(edges) > 1:
+        mids = (edges[1:] + edges[:-1]) / 2
+        x = np.concatenate([[edges[0] - (mids[0] - edges[0])], mids, [edges[-1] + (edges[-1] - mids[-1])]])
+    else:
+        x = np.array([edges[0] - 0.5, edges[0] + 0.5])
+    fig = Figure(figsize=(8.0, max(2.5, 0.3 * len(names) + 1.4)))
+    ax = fig.subplots()
+    mesh = ax.pcolormesh(x, np.arange(len(names) + 1) - 0.5, probs.T, cmap="viridis", shading="flat")
+    ax.set_yticks(range(len(names)), labels=names, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("training agent steps")
+    ax.set_ylabel("level")
+    ax.set_title(f"Figure 6: curriculum sampling probability, {Path(run_dir).resolve().name}")
+    fig.colorbar(mesh, ax=ax, label="probability")
+    return save_figure(fig, stem)

@@ -1,0 +1,85 @@
+"""Figure 2, learning curves and Figure 6 are written as non-empty PNG and PDF files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sonic_rgc.results import (
+    ResultsError,
+    aggregate,
+    figure2,
+    figure6,
+    learning_curves,
+    load_sweep,
+    read_curriculum,
+)
+from sonic_rgc.results.testing import run_name, write_run, write_sweep
+
+
+def assert_images(paths: list[Path], stem: Path) -> None:
+    assert paths == [Path(f"{stem}.png"), Path(f"{stem}.pdf")]
+    assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert paths[1].read_bytes()[:5] == b"%PDF-"
+    assert all(p.stat().st_size > 1000 for p in paths)
+    assert not list(stem.parent.glob(".*.tmp"))  # written atomically: no temporary left behind
+
+
+def fabricated_sweep(root: Path, curves: bool) -> Path:
+    planned = [
+        (split, label, seed) for split in ("s1", "s2") for label in ("joint", "rgc") for seed in (0, 1, 2)
+    ]
+    write_sweep(root, planned, total_steps=900)
+    rng = np.random.default_rng(0)
+    for split, label, seed in planned:
+        factor = 1.3 if label == "rgc" else 1.0
+        test = {"B.Act1": float(100 * factor * rng.lognormal(0, 0.2))}
+        write_run(
+            root / "runs" / run_name(split, label, seed),
+            curriculum=label,
+            seed=seed,
+            split=split,
+            total_steps=900,
+            train={"A.Act1": float(200 * rng.lognormal(0, 0.2)), "A.Act2": 300.0},
+            test=test,
+            curve={300: {"B.Act1": 20.0 * factor + seed}, 600: {"B.Act1": 60.0 * factor + seed}}
+            if curves
+            else None,
+        )
+    return root
+
+
+def test_figure2_and_learning_curves(tmp_path: Path) -> None:
+    results = load_sweep(fabricated_sweep(tmp_path / "sweep", curves=True))
+    table = aggregate(results, reps=100)
+    out = tmp_path / "out"
+    assert_images(figure2(table.rows, out / "figure2", results.labels), out / "figure2")
+    assert_images(learning_curves(results, out / "curves", reps=100), out / "curves")
+
+
+def test_learning_curves_are_skipped_without_curve_points(tmp_path: Path) -> None:
+    results = load_sweep(fabricated_sweep(tmp_path / "sweep", curves=False))
+    assert learning_curves(results, tmp_path / "curves", reps=50) is None
+    assert not list(tmp_path.glob("curves.*"))
+
+
+def test_figure6_heatmap_of_a_runs_curriculum(tmp_path: Path) -> None:
+    levels = ("A.Act1", "A.Act2", "A.Act3")
+    rows = [
+        (step, lvl, p) for step in (100, 200, 400) for lvl, p in zip(levels, (0.5, 0.3, 0.2), strict=True)
+    ]
+    run_dir = write_run(tmp_path / "run", curriculum="rgc", train_levels=levels, curriculum_rows=rows)
+    steps, names, probs = read_curriculum(run_dir)
+    assert steps == [100, 200, 400] and names == list(levels)
+    np.testing.assert_allclose(probs, [[0.5, 0.3, 0.2]] * 3)
+    assert_images(figure6(run_dir, tmp_path / "fig6"), tmp_path / "fig6")
+
+
+def test_figure6_needs_a_run_with_curriculum_rows(tmp_path: Path) -> None:
+    with pytest.raises(ResultsError, match=r"no config\.json"):
+        figure6(tmp_path, tmp_path / "fig6")
+    run_dir = write_run(tmp_path / "run")
+    with pytest.raises(ResultsError, match=r"curriculum\.csv does not exist"):
+        figure6(run_dir, tmp_path / "fig6")
