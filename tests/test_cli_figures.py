@@ -1,0 +1,97 @@
+"""The figure commands as a user runs them: real subprocesses on fabricated sweep and run directories."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sonic_rgc.cli.figures import main, main_figure2
+from sonic_rgc.results.testing import run_name, write_run, write_sweep
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
+"""The commands run this checkout's code, installed or not."""
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, timeout=120, cwd=REPO, env=ENV
+    )
+
+
+def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    planned = [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1)]
+    write_sweep(sweep, planned, status={"toy-split-rgc-s1": {"state": "failed", "error": "killed"}})
+    for (split, label, seed), (train, test) in zip(
+        planned[:3], [(100, 10), (200, 30), (300, 40)], strict=True
+    ):
+        write_run(
+            sweep / "runs" / run_name(split, label, seed),
+            curriculum=label,
+            seed=seed,
+            train={"A.Act1": train, "A.Act2": train},
+            test={"B.Act1": test},
+            curve={500: {"B.Act1": test / 2}},
+        )
+    out = tmp_path / "figs"
+
+    proc = run("-m", "sonic_rgc.cli.figures", "figure2", str(sweep), "--out-dir", str(out), "--reps", "200")
+
+    assert proc.returncode == 0, proc.stderr
+    assert "| toy-split | train | rgc | 1 (2) | 2.00 [" in proc.stdout
+    assert "toy-split-rgc-s1 [failed]: missing the run directory (error: killed)" in proc.stdout
+    for name in ("figure2.csv", "figure2.md", "figure2.png", "figure2.pdf", "learning_curves.png"):
+        assert (out / name).stat().st_size > 0, name
+    with open(out / "figure2.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["set"], r["label"], float(r["mean_ratio"])) for r in rows] == [
+        ("train", "joint", 1.0), ("train", "rgc", 2.0), ("test", "joint", 1.0), ("test", "rgc", 2.0),
+    ]  # fmt: skip
+    assert "toy-split-rgc-s1" in (out / "figure2.md").read_text(encoding="utf-8")
+
+    main_figure2([str(sweep), "--reps", "50"])  # the console entry point, default --out-dir
+    assert (sweep / "figures" / "figure2.pdf").stat().st_size > 0
+
+
+def test_figure6_writes_the_heatmap(tmp_path: Path) -> None:
+    rows = [(step, lvl, p) for step in (100, 200) for lvl, p in (("A.Act1", 0.7), ("A.Act2", 0.3))]
+    run_dir = write_run(tmp_path / "run", curriculum="rgc", curriculum_rows=rows)
+    proc = run(str(REPO / "scripts" / "figure6.py"), str(run_dir))
+    assert proc.returncode == 0, proc.stderr
+    assert (run_dir / "figures" / "figure6.png").stat().st_size > 0
+    main(["figure6", str(run_dir), "--out", str(tmp_path / "h.png")])
+    assert (tmp_path / "h.png").stat().st_size > 0 and (tmp_path / "h.pdf").stat().st_size > 0
+
+
+def test_a_folder_that_is_not_a_sweep_is_one_line_without_a_traceback(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    proc = run(str(REPO / "scripts" / "figure2.py"), str(tmp_path / "empty"))
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("error: ") and "no sweep.json" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("case", ["absent", "nojoint", "figure6-not-a-run"])
+def test_user_errors_exit_2_with_the_message(
+    tmp_path: Path, case: str, capsys: pytest.CaptureFixture
+) -> None:
+    write_sweep(tmp_path / "nojoint", [("toy-split", "rgc", 0)])
+    write_run(
+        tmp_path / "nojoint" / "runs" / "toy-split-rgc-s0", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 1}
+    )
+    args, message = {
+        "absent": (["figure2", str(tmp_path / "absent")], "is not a directory"),
+        "nojoint": (["figure2", str(tmp_path / "nojoint")], "add the joint curriculum"),
+        "figure6-not-a-run": (["figure6", str(tmp_path)], "not a sonic-rgc run directory"),
+    }[case]
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err, err
