@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 from sonic_rgc.envs.synthetic import SyntheticSonicEnv, load_level
 from sonic_rgc.envs.synthetic.calibrate import play
-from sonic_rgc.envs.synthetic.contest_actions import ACTION_ARRAYS, FRAME_SKIP, RIGHT
+from sonic_rgc.envs.synthetic.contest_actions import ACTION_ARRAYS, FRAME_SKIP, RIGHT, B
 from sonic_rgc.envs.synthetic.solver import solve
 from sonic_rgc.envs.synthetic.zones import ZONES
 from sonic_rgc.errors import LevelError
@@ -88,7 +88,7 @@ def test_completed_level_returns_9000_plus_time_bonus_and_ends() -> None:
 def test_losing_a_life_ends_the_episode() -> None:
     env = SyntheticSonicEnv(S2, "MetropolisZone.Act1")
     _, info0 = env.reset(seed=0)
-    frames, rewards, info = _run(env, [RIGHT] * 2000)
+    frames, rewards, info = _run(env, ([RIGHT] * 9 + [B]) * 500)  # runs and jumps into a hazard
     assert info["lives"] == info0["lives"] - 1
     assert len(frames) < 8000 and not env.player.won
     assert 0 < sum(rewards) < 9000

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from sonic_rgc.envs.synthetic.generator import generate_layout
-from sonic_rgc.envs.synthetic.layout import PIT
+from sonic_rgc.envs.synthetic.layout import PIT, Layout
 from sonic_rgc.envs.synthetic.levels import GAMES, game_states, level_seed, resolve_level
 from sonic_rgc.envs.synthetic.zones import (
     MAX_PIT_WIDTH_PX,
@@ -70,3 +72,27 @@ def test_knobs_outside_sonics_reach_are_rejected() -> None:
         GeneratorKnobs(obstacle_weights={"basin": 1.0})
     with pytest.raises(ConfigError, match="unknown obstacle"):
         GeneratorKnobs(obstacle_weights={"loop": 1.0})
+
+
+def _hazard_starts(layout: Layout, lo: int, hi: int) -> int:
+    """Pits, spike beds and enemies that begin in [lo, hi) px from the start."""
+    xs = [x for x in range(1, layout.width) if layout.ground[x] == PIT and layout.ground[x - 1] != PIT]
+    xs += [x for x in range(1, layout.width) if layout.spike_top[x] < PIT <= layout.spike_top[x - 1]]
+    xs += list(layout.enemy_left)
+    return sum(lo <= x - layout.start_x < hi for x in xs)
+
+
+def test_hazards_phase_in_over_the_first_stretch_of_an_act() -> None:
+    knobs = ZONES[("SonicTheHedgehog-Genesis", "GreenHillZone")].knobs
+    ramp = knobs.hazard_ramp_px
+    with_ramp = [generate_layout(knobs, seed) for seed in range(30)]
+    without = [generate_layout(replace(knobs, hazard_ramp_px=0), seed) for seed in range(30)]
+    early_with = sum(_hazard_starts(layout, 0, ramp // 2) for layout in with_ramp)
+    late_with = sum(_hazard_starts(layout, ramp, ramp + ramp // 2) for layout in with_ramp)
+    early_without = sum(_hazard_starts(layout, 0, ramp // 2) for layout in without)
+    # Kept with probability d / ramp: about a quarter of the hazards survive in the first half.
+    assert early_with < 0.5 * early_without
+    assert early_with < 0.5 * late_with
+    assert early_without > 0.6 * late_with
+    with pytest.raises(ConfigError, match="hazard_ramp_px"):
+        replace(knobs, hazard_ramp_px=-1)

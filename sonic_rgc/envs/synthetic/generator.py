@@ -23,6 +23,7 @@ AFTER_GOAL_PX = 400
 SPIKE_HEIGHT_PX = 16
 SLOPE_SPAN_PX = 8  # the slope at x is measured between x - span and x + span
 MAX_SLOPE_STEP_PX = 24  # a larger difference over the span is a step, not a slope
+HAZARDS = frozenset({"pit", "spikes", "enemy", "basin"})  # obstacles that can cost a life
 
 
 class StableRng:
@@ -164,6 +165,20 @@ class _Builder:
         self.h = floor - up
 
 
+def _next_obstacle(knobs: GeneratorKnobs, rng: StableRng, distance_px: int) -> str:
+    """Draw the next obstacle kind; near the start a hazard becomes a wall or a drop.
+
+    A hazard drawn at ``distance_px`` from the start is kept with probability
+    ``distance_px / hazard_ramp_px``, so acts open gently (as Sonic's do) and an agent that has learnt
+    to run and jump makes progress before it must learn to dodge.
+    """
+    kind = rng.weighted(knobs.obstacle_weights)
+    near_start = distance_px < knobs.hazard_ramp_px
+    if kind in HAZARDS and near_start and not rng.chance(distance_px / knobs.hazard_ramp_px):
+        kind = "wall" if rng.chance(0.5) else "drop"
+    return kind
+
+
 def _slopes(ground: list[int]) -> list[float]:
     slopes = [0.0] * len(ground)
     for x in range(SLOPE_SPAN_PX, len(ground) - SLOPE_SPAN_PX):
@@ -190,7 +205,7 @@ def generate_layout(knobs: GeneratorKnobs, seed: int) -> Layout:
     }
     while b.x < START_X + knobs.length_px - GOAL_RUNUP_PX:
         b.runup()
-        builders[rng.weighted(knobs.obstacle_weights)]()
+        builders[_next_obstacle(knobs, rng, b.x - START_X)]()
     b.flat(GOAL_RUNUP_PX)
     goal_x = b.x
     b.flat(AFTER_GOAL_PX)

@@ -83,6 +83,7 @@ class GeneratorKnobs:
     basin_length_px: tuple[int, int] = (160, 320)  # length of a basin's floor
     basin_enemy_prob: float = 0.5  # chance of an enemy patrolling a basin's floor (at the slowest speed)
     ring_row_prob: float = 0.35  # chance of a row of rings over a stretch of flat ground
+    hazard_ramp_px: int = 2500  # lethal obstacles phase in linearly over this distance from the start
 
     def __post_init__(self) -> None:
         unknown = set(self.obstacle_weights) - set(OBSTACLE_KINDS)
@@ -98,6 +99,8 @@ class GeneratorKnobs:
             ("spike_width_px", self.spike_width_px, 16, MAX_SPIKE_WIDTH_PX),
             ("runup_px", self.runup_px, MIN_RUNUP_PX, 4000),
         ]
+        if self.hazard_ramp_px < 0:
+            raise ConfigError(f"hazard_ramp_px={self.hazard_ramp_px}: need >= 0 (0 = no ramp)")
         for name, (lo, hi), least, most in checks:
             if not least <= lo <= hi <= most:
                 raise ConfigError(f"{name}={(lo, hi)}: need {least} <= min <= max <= {most} (completability)")
