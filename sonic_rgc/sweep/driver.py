@@ -1,0 +1,112 @@
+"""A sweep end to end: plan, check it against the sweep directory, launch the runs, report.
+
+Running the same command again continues the sweep: done runs are skipped, interrupted runs are
+resumed by the trainer, failed runs are tried again.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from sonic_rgc.errors import SonicRgcError
+from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
+from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
+from sonic_rgc.sweep.status import DiskState, RunStatus, StatusFile, disk_state
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep invocation did."""
+
+    sweep_dir: Path
+    plan: SweepPlan
+    results: list[RunResult]
+
+    @property
+    def failed(self) -> list[str]:
+        return [result.name for result in self.results if result.state != "done"]
+
+
+def torch_threads(config: SweepConfig, plan: SweepPlan) -> int | None:
+    """The learner's thread count: cpus_per_run, else 1 when runs share the machine (the trainer's
+    default, half the cores per run, oversubscribes), else the trainer's default; train_args win."""
+    if any(arg.split("=", 1)[0] == "--torch-threads" for arg in plan.train_args):
+        return None
+    if config.cpus_per_run is not None:
+        return config.cpus_per_run
+    return 1 if config.launcher == "ray" or config.max_parallel > 1 else None
+
+
+def describe(plan: SweepPlan, tasks: list[RunTask]) -> str:
+    """The plan as text: each run's state on disk and the command it would start with."""
+    lines = [f"{len(plan.runs)} runs, {plan.total_steps} training steps each:"]
+    for task in tasks:
+        state = disk_state(task.sweep_dir, task.run, plan.curve_points)
+        if state is DiskState.DONE:
+            action = "done, skipped"
+        elif state is DiskState.TRAINED:
+            action = "trained; evaluations to do"
+        else:
+            action = " ".join(train_command(task, state)[1:])
+        lines.append(f"  {task.run.name:<40} {state.value:<12} {action}")
+    return "\n".join(lines)
+
+
+def run_sweep(config: SweepConfig) -> SweepOutcome:
+    """Execute (or with dry_run describe) the sweep ``config`` describes."""
+    sweep_dir = Path(config.out_dir).resolve()
+    plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
+    threads = torch_threads(config, plan)
+    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.runs]
+    if config.dry_run:
+        print(describe(plan, tasks))
+        return SweepOutcome(sweep_dir, plan, [])
+    (sweep_dir / "runs").mkdir(parents=True, exist_ok=True)
+    write_plan(sweep_dir, plan)
+    status = StatusFile(sweep_dir, plan)
+    status.write()
+    results: list[RunResult] = []
+    bar = tqdm(total=len(tasks), desc="sweep", unit="run", file=sys.stderr, disable=not sys.stderr.isatty())
+
+    def on_result(result: RunResult) -> None:
+        results.append(result)
+        status.update(result.name, RunStatus(result.state, round(result.seconds, 1), result.error))
+        what = "done (already)" if result.skipped else result.state
+        tqdm.write(f"[sweep] {result.name}: {what}, {result.seconds / 60:.1f} min", file=sys.stdout)
+        if result.state != "done":
+            tqdm.write(f"[sweep]   see {sweep_dir / 'runs' / result.name / 'sweep.log'}", file=sys.stdout)
+        bar.update()
+
+    try:
+        if config.launcher == "ray":
+            from sonic_rgc.sweep.ray_launcher import launch_ray
+
+            launch_ray(
+                tasks,
+                address=config.ray_address,
+                max_parallel=config.max_parallel,
+                cpus_per_run=config.cpus_per_run or 1,
+                gpus_per_run=config.gpus_per_run,
+                on_result=on_result,
+            )
+        else:
+            from sonic_rgc.sweep.local import launch_local
+
+            launch_local(tasks, config.max_parallel, on_result)
+    finally:
+        bar.close()
+    return SweepOutcome(sweep_dir, plan, results)
+
+
+def check_outcome(outcome: SweepOutcome) -> None:
+    """Raise a SonicRgcError listing the failed runs (the CLI then exits non-zero)."""
+    if outcome.failed:
+        raise SonicRgcError(
+            f"{len(outcome.failed)} of {len(outcome.plan.runs)} runs failed: {', '.join(outcome.failed)}; "
+            f"their errors are in {outcome.sweep_dir / 'status.json'} and runs/<name>/sweep.log; "
+            "run the same command again to retry them"
+        )

@@ -1,0 +1,129 @@
+"""Where each run of a sweep stands, read from its files on disk, and the sweep's ``status.json``.
+
+The disk is the source of truth (a killed sweep leaves no other record): a run is done when the
+trainer wrote its DONE marker and every evaluation it needs has its results.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sonic_rgc.fsutil import atomic_write_json
+from sonic_rgc.sweep.spec import RunSpec, SweepPlan
+from sonic_rgc.train.rundir import RunDir
+
+STATUS_JSON = "status.json"
+
+EVAL_RESULT = "levels.json"
+"""The file evaluate.py writes last: its presence means the evaluation finished."""
+
+
+class DiskState(str, enum.Enum):
+    """A run directory's progress."""
+
+    NEW = "new"  # no run directory: train from scratch
+    EMPTY = "empty"  # a folder without config.json (killed while starting): train from scratch, --force
+    INTERRUPTED = "interrupted"  # config.json but no DONE: train --resume
+    TRAINED = "trained"  # DONE, some evaluation results missing
+    DONE = "done"  # DONE and every evaluation result present
+
+
+def run_root(sweep_dir: Path, run: RunSpec) -> Path:
+    return Path(sweep_dir) / "runs" / run.name
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    """One evaluation of a run: a checkpoint (None = the run's final one) on a level set."""
+
+    checkpoint: Path | None
+    levels: str
+    out_dir: Path
+
+    def is_done(self) -> bool:
+        return (self.out_dir / EVAL_RESULT).exists()
+
+
+def eval_jobs(root: Path, curve_points: int) -> list[EvalJob]:
+    """The evaluations a finished run needs: final on train and test, and the kept periodic checkpoints
+    on test when learning curves are asked for (known only once training is done)."""
+    eval_dir = root / "eval"
+    jobs = [EvalJob(None, levels, eval_dir / f"final-{levels}") for levels in ("train", "test")]
+    if curve_points:
+        for checkpoint in RunDir(root).periodic_checkpoints():
+            jobs.append(EvalJob(checkpoint, "test", eval_dir / f"{checkpoint.stem}-test"))
+    return jobs
+
+
+def disk_state(sweep_dir: Path, run: RunSpec, curve_points: int) -> DiskState:
+    """Where ``run`` stands according to its files."""
+    root = run_root(sweep_dir, run)
+    rundir = RunDir(root)
+    if not root.exists():
+        return DiskState.NEW
+    if not rundir.config.exists():
+        return DiskState.EMPTY
+    if not rundir.is_done():
+        return DiskState.INTERRUPTED
+    if all(job.is_done() for job in eval_jobs(root, curve_points)):
+        return DiskState.DONE
+    return DiskState.TRAINED
+
+
+@dataclass
+class RunStatus:
+    """One entry of ``status.json``: done, failed or pending, with seconds spent and an error tail."""
+
+    state: str = "pending"
+    seconds: float | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"state": self.state, "seconds": self.seconds, "error": self.error}
+
+
+class StatusFile:
+    """The sweep's ``status.json``, kept by the one process that drives the sweep."""
+
+    def __init__(self, sweep_dir: Path, plan: SweepPlan) -> None:
+        self.path = Path(sweep_dir) / STATUS_JSON
+        previous = self._read_previous()
+        self.runs: dict[str, RunStatus] = {}
+        for run in plan.runs:
+            done = disk_state(sweep_dir, run, plan.curve_points) is DiskState.DONE
+            before = previous.get(run.name, {})
+            if done and before.get("state") == "done":
+                self.runs[run.name] = RunStatus("done", before.get("seconds"))
+            else:
+                self.runs[run.name] = RunStatus("done" if done else "pending")
+
+    def _read_previous(self) -> dict[str, Any]:
+        """The entries of an earlier invocation (to keep the seconds of runs done then)."""
+        try:
+            runs = json.loads(self.path.read_text(encoding="utf-8")).get("runs", {})
+        except (OSError, ValueError, AttributeError):
+            return {}
+        return runs if isinstance(runs, dict) else {}
+
+    def update(self, name: str, status: RunStatus) -> None:
+        self.runs[name] = status
+        self.write()
+
+    def counts(self) -> dict[str, int]:
+        states = [status.state for status in self.runs.values()]
+        return {state: states.count(state) for state in ("done", "failed", "pending")}
+
+    def write(self) -> None:
+        atomic_write_json(
+            self.path,
+            {
+                "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "counts": self.counts(),
+                "runs": {name: status.to_dict() for name, status in self.runs.items()},
+            },
+        )

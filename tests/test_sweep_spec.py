@@ -1,0 +1,257 @@
+"""Sweep specs: curriculum spec parsing, plan validation, sweep.json, run state on disk (fast, no runs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sonic_rgc.errors import ConfigError
+from sonic_rgc.sweep.driver import run_sweep, torch_threads
+from sonic_rgc.sweep.runner import RunLog, RunTask, eval_command, train_command
+from sonic_rgc.sweep.spec import (
+    SweepConfig,
+    build_plan,
+    parse_curriculum,
+    read_plan,
+    reconcile,
+    write_plan,
+)
+from sonic_rgc.sweep.status import DiskState, disk_state, eval_jobs, run_root
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def two_level_split(folder: Path, name: str = "two") -> Path:
+    path = folder / f"{name}.csv"
+    path.write_text(
+        "game,state,set\n"
+        "SonicTheHedgehog-Genesis,GreenHillZone.Act1,train\n"
+        "SonicTheHedgehog-Genesis,GreenHillZone.Act2,test\n"
+    )
+    return path
+
+
+def config(tmp_path: Path, **overrides) -> SweepConfig:
+    values = {"out_dir": tmp_path / "sweep", "splits": ["sonic1-split1"], "seeds": [0]}
+    return SweepConfig(**{**values, **overrides})
+
+
+def test_curriculum_specs_parse_to_typed_options_and_labels() -> None:
+    plain = parse_curriculum("joint")
+    assert (plain.name, plain.options, plain.label, plain.spec) == ("joint", {}, "joint", "joint")
+    epopt = parse_curriculum("epopt:epsilon=0.20")
+    assert epopt.options == {"epsilon": 0.2} and isinstance(epopt.options["epsilon"], float)
+    assert epopt.label == "epopt-epsilon0.2" and epopt.spec == "epopt:epsilon=0.2"
+    assert epopt.train_args() == ["--curriculum", "epopt", "--epopt.epsilon", "0.2"]
+    # options come out in the options dataclass's order, whatever order they were given in
+    both = parse_curriculum("epopt: batch-episodes=4, epsilon=0.1")
+    assert list(both.options) == ["epsilon", "batch_episodes"] and both.options["batch_episodes"] == 4
+    assert both.train_args()[-2:] == ["--epopt.batch-episodes", "4"]
+    rgc = parse_curriculum("rgc:eval_scope=distribution,reservoir_size=None")
+    assert rgc.options == {"eval_scope": "distribution", "reservoir_size": None}
+    assert parse_curriculum("rgc:reservoir_size=50").options == {"reservoir_size": 50}
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("bogus", "unknown curriculum 'bogus'"),
+        ("epopt:eps=0.2", "has no option 'eps'"),
+        ("epopt:epsilon", "expected key=value"),
+        ("epopt:epsilon=lots", "must be a float"),
+        ("epopt:epsilon=1.5", "epsilon"),
+        ("epopt:batch_episodes=2.5", "must be a int"),
+        ("rgc:eval_scope=everything", "must be one of"),
+        ("epopt:epsilon=0.1,epsilon=0.2", "given twice"),
+    ],
+)
+def test_bad_curriculum_specs_are_config_errors(spec: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        parse_curriculum(spec)
+
+
+def test_plan_is_the_cross_product_with_contract_names(tmp_path: Path) -> None:
+    split = two_level_split(tmp_path)
+    plan = build_plan(
+        config(
+            tmp_path,
+            splits=["sonic1-split1", str(split)],
+            curricula=["joint", "epopt:epsilon=0.2"],
+            seeds=[],
+            num_seeds=2,
+            train_args="--preset cpu --env.time-limit-steps 1500",
+            eval_args="--time-limit-steps 1500",
+        )
+    )
+    assert plan.seeds == [0, 1]
+    assert plan.splits == ["sonic1-split1", str(split.resolve())]
+    assert plan.curricula == ["joint", "epopt:epsilon=0.2"]
+    assert plan.train_args == ["--preset", "cpu", "--env.time-limit-steps", "1500"]
+    assert plan.eval_args == ["--time-limit-steps", "1500"]
+    assert len(plan.runs) == 2 * 2 * 2
+    assert [r.name for r in plan.runs[:4]] == [
+        "sonic1-split1-joint-s0",
+        "sonic1-split1-joint-s1",
+        "sonic1-split1-epopt-epsilon0.2-s0",
+        "sonic1-split1-epopt-epsilon0.2-s1",
+    ]
+    assert plan.runs[-1].to_dict() == {
+        "name": "two-epopt-epsilon0.2-s1",
+        "split": str(split.resolve()),
+        "curriculum": "epopt",
+        "options": {"epsilon": 0.2},
+        "label": "epopt-epsilon0.2",
+        "seed": 1,
+    }
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"seeds": []}, "no seeds"),
+        ({"seeds": [0], "num_seeds": 3}, "either --seeds or --num-seeds"),
+        ({"seeds": [1, 1]}, "distinct"),
+        ({"seeds": [-1]}, "non-negative"),
+        ({"splits": ["no-such-split"]}, "--splits 'no-such-split' does not load"),
+        ({"splits": ["/nowhere/x.csv"]}, "does not load"),
+        ({"curricula": ["joint", "jiont"]}, "unknown curriculum 'jiont'"),
+        ({"curricula": ["epopt:epsilon=0.2", "epopt:epsilon=0.20"]}, "more than once"),
+        ({"splits": ["sonic1-split1", "splits/sonic1-split1.csv"]}, "more than once"),
+        ({"total_steps": 0}, "--total-steps"),
+        ({"curve_points": -1}, "--curve-points"),
+        ({"max_parallel": 0}, "--max-parallel"),
+        ({"cpus_per_run": 0}, "--cpus-per-run"),
+        ({"train_args": "--seed 3"}, "may not contain --seed"),
+        ({"train_args": "--run-dir=x"}, "may not contain --run-dir"),
+        ({"train_args": "--epopt.epsilon 0.3"}, "curriculum options in the spec"),
+        ({"train_args": "--keep-checkpoints 9", "curve_points": 3}, "--curve-points sets it"),
+        ({"train_args": "--env.x 'unterminated"}, "shell line"),
+        ({"eval_args": "--episodes 3"}, "may not contain --episodes"),
+    ],
+)
+def test_invalid_sweeps_are_config_errors(tmp_path: Path, overrides: dict, message: str) -> None:
+    cwd = os.getcwd()
+    os.chdir(REPO)  # "splits/sonic1-split1.csv" is relative to the repository
+    try:
+        with pytest.raises(ConfigError, match=message):
+            build_plan(config(tmp_path, **overrides))
+    finally:
+        os.chdir(cwd)
+
+
+def test_an_existing_sweep_continues_or_extends_but_never_changes(tmp_path: Path) -> None:
+    sweep_dir = tmp_path / "sweep"
+    plan = build_plan(config(tmp_path, seeds=[0, 1], curricula=["joint", "rgc"]))
+    assert reconcile(None, plan, sweep_dir) is plan
+    write_plan(sweep_dir, plan)
+    saved = read_plan(sweep_dir)
+    assert saved == plan
+    assert json.loads((sweep_dir / "sweep.json").read_text())["runs"][0]["name"] == "sonic1-split1-joint-s0"
+    more = build_plan(config(tmp_path, seeds=[0, 1, 2], curricula=["joint", "rgc"]))
+    assert reconcile(saved, more, sweep_dir) is more
+    with pytest.raises(ConfigError, match=r"settings \['total_steps'\]"):
+        reconcile(
+            saved,
+            build_plan(config(tmp_path, seeds=[0, 1], curricula=["joint", "rgc"], total_steps=5)),
+            sweep_dir,
+        )
+    with pytest.raises(ConfigError, match="sonic1-split1-rgc-s1"):
+        reconcile(saved, build_plan(config(tmp_path, seeds=[0], curricula=["joint", "rgc"])), sweep_dir)
+    (sweep_dir / "sweep.json").write_text("{half")
+    with pytest.raises(ConfigError, match="corrupt"):
+        read_plan(sweep_dir)
+
+
+def test_dry_run_writes_nothing_and_states_come_from_disk(tmp_path: Path, capsys) -> None:
+    cfg = config(tmp_path, curricula=["joint"], seeds=[0, 1], dry_run=True)
+    outcome = run_sweep(cfg)
+    assert not cfg.out_dir.exists()
+    printed = capsys.readouterr().out
+    assert "sonic1-split1-joint-s0" in printed and "--run-dir" in printed and "new" in printed
+    run = outcome.plan.runs[0]
+    root = run_root(outcome.sweep_dir, run)
+    assert disk_state(outcome.sweep_dir, run, 0) is DiskState.NEW
+    root.mkdir(parents=True)
+    assert disk_state(outcome.sweep_dir, run, 0) is DiskState.EMPTY
+    (root / "config.json").write_text("{}")
+    assert disk_state(outcome.sweep_dir, run, 0) is DiskState.INTERRUPTED
+    (root / "DONE").write_text("100\n")
+    assert disk_state(outcome.sweep_dir, run, 0) is DiskState.TRAINED
+    for levels in ("train", "test"):
+        (root / "eval" / f"final-{levels}").mkdir(parents=True)
+        (root / "eval" / f"final-{levels}" / "levels.json").write_text("{}")
+    assert disk_state(outcome.sweep_dir, run, 0) is DiskState.DONE
+    (root / "checkpoints").mkdir()
+    (root / "checkpoints" / "step_000000000050.pt").write_bytes(b"")
+    jobs = eval_jobs(root, curve_points=2)
+    assert [job.out_dir.name for job in jobs] == ["final-train", "final-test", "step_000000000050-test"]
+    assert disk_state(outcome.sweep_dir, run, 2) is DiskState.TRAINED
+    run_sweep(cfg)
+    assert "sonic1-split1-joint-s0                   done" in capsys.readouterr().out
+
+
+def test_commands_and_thread_counts(tmp_path: Path) -> None:
+    cfg = config(tmp_path, curricula=["rgc:epsilon=0.1"], curve_points=4, total_steps=1000, max_parallel=2)
+    plan = build_plan(cfg)
+    assert torch_threads(cfg, plan) == 1
+    assert torch_threads(config(tmp_path, max_parallel=1), plan) is None
+    assert torch_threads(config(tmp_path, max_parallel=1, cpus_per_run=3), plan) == 3
+    assert torch_threads(config(tmp_path, launcher="ray", max_parallel=1), plan) == 1
+    with_threads = build_plan(config(tmp_path, train_args="--torch-threads=2", max_parallel=2))
+    assert torch_threads(config(tmp_path, max_parallel=2), with_threads) is None
+    task = RunTask(tmp_path / "sweep", plan, plan.runs[0], torch_threads=1)
+    root = str(tmp_path / "sweep" / "runs" / "sonic1-split1-rgc-epsilon0.1-s0")
+    fresh = train_command(task, DiskState.NEW)
+    assert fresh[1:3] == ["-m", "sonic_rgc.cli.train"]
+    assert fresh[3:] == [
+        "--split", "sonic1-split1", "--curriculum", "rgc", "--rgc.epsilon", "0.1", "--seed", "0",
+        "--total-steps", "1000", "--run-dir", root,
+        "--checkpoint-interval-steps", "250", "--keep-checkpoints", "4", "--torch-threads", "1",
+    ]  # fmt: skip
+    assert "--force" in train_command(task, DiskState.EMPTY)
+    assert train_command(task, DiskState.INTERRUPTED)[3:] == ["--resume", root]
+    job = eval_jobs(Path(root), 0)[1]
+    assert eval_command(task, job)[3:] == [
+        root,
+        "--levels",
+        "test",
+        "--episodes",
+        "10",
+        "--out-dir",
+        f"{root}/eval/final-test",
+    ]
+
+
+def test_the_log_waits_for_the_trainer_to_create_the_run_directory(tmp_path: Path) -> None:
+    root = tmp_path / "run"
+    root.mkdir()
+    (root / "sweep.log").write_text("earlier attempt\n")
+    log = RunLog(root, hold=True)
+    log.write("starting\n")
+    (root / "sweep.log").unlink()  # what the trainer's --force does
+    (root / "config.json").write_text("{}")
+    log.write("training\n")
+    log.close()
+    assert (root / "sweep.log").read_text() == "earlier attempt\nstarting\ntraining\n"
+    again = RunLog(root, hold=False)
+    again.write("evaluating\n")
+    again.close()
+    assert (root / "sweep.log").read_text().endswith("training\nevaluating\n")
+    assert list(again.tail) == ["evaluating"]
+
+
+def test_cli_errors_are_one_line(tmp_path: Path) -> None:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    result = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "sweep.py"), "--out-dir", str(tmp_path / "s"),
+         "--splits", "sonic1-split1", "--curricula", "joint", "bogus", "--seeds", "0", "--dry-run"],
+        capture_output=True, text=True, env=env, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert "unknown curriculum 'bogus'" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "s").exists()
