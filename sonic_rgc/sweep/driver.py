@@ -74,7 +74,8 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
 
     def on_result(result: RunResult) -> None:
         results.append(result)
-        status.update(result.name, RunStatus(result.state, round(result.seconds, 1), result.error))
+        if not result.skipped:  # a skipped run keeps its entry (and the seconds it took back then)
+            status.update(result.name, RunStatus(result.state, round(result.seconds, 1), result.error))
         what = "done (already)" if result.skipped else result.state
         tqdm.write(f"[sweep] {result.name}: {what}, {result.seconds / 60:.1f} min", file=sys.stdout)
         if result.state != "done":

@@ -89,7 +89,8 @@ class RunLog:
     def _open(self) -> IO[str]:
         if self.file is None:
             self.root.mkdir(parents=True, exist_ok=True)
-            self.file = open(self.path, "w" if self.hold else "a", encoding="utf-8")  # noqa: SIM115
+            # line-buffered: a sweep killed mid-run keeps its log up to the last line
+            self.file = open(self.path, "w" if self.hold else "a", buffering=1, encoding="utf-8")  # noqa: SIM115
             self.file.write("".join(self.pending))
             self.pending.clear()
         return self.file

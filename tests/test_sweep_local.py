@@ -1,0 +1,175 @@
+"""The sweep CLI with the local launcher, as a user runs it: real train/evaluate subprocesses.
+
+Tiny budgets on the synthetic backend and a two-level split keep each run to seconds of training;
+most of the time is the subprocesses starting.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+SWEEP = [sys.executable, str(REPO / "scripts" / "sweep.py")]
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
+
+TRAIN_ARGS = (
+    "--train-args=--backend synthetic --num-envs 1 --rainbow.learning-starts-steps 100 "
+    "--rainbow.replay-capacity 2000 --rainbow.hidden-size 32 --env.time-limit-steps 50 "
+    "--log-interval-steps 100 --heatmap-interval-steps 200"
+)
+EVAL_ARGS = "--eval-args=--time-limit-steps 50 --num-envs 1"
+
+
+def two_level_split(folder: Path) -> Path:
+    path = folder / "two.csv"
+    path.write_text(
+        "game,state,set\n"
+        "SonicTheHedgehog-Genesis,GreenHillZone.Act1,train\n"
+        "SonicTheHedgehog-Genesis,GreenHillZone.Act2,test\n"
+    )
+    return path
+
+
+def sweep_args(
+    tmp_path: Path, *extra: str, total_steps: int = 200, train_args: str = TRAIN_ARGS
+) -> list[str]:
+    return [
+        *SWEEP, str(tmp_path / "sweep"), "--splits", str(two_level_split(tmp_path)),
+        "--curricula", "joint", "rgc", "--seeds", "0", "--total-steps", str(total_steps),
+        "--eval-episodes", "1", train_args, EVAL_ARGS, "--max-parallel", "2", *extra,
+    ]  # fmt: skip
+
+
+def run(cmd: list[str], timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=ENV)
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def check_done_run(run_dir: Path, total_steps: int) -> None:
+    """A finished run: trained to the budget, evaluated on the train and on the test level."""
+    assert (run_dir / "DONE").exists()
+    final = torch.load(run_dir / "checkpoints" / "final.pt", weights_only=True)
+    assert final["counters"]["train_steps"] == total_steps
+    assert max(int(e["step"]) for e in rows(run_dir / "episodes.csv")) <= total_steps
+    for level_set, state in (("train", "GreenHillZone.Act1"), ("test", "GreenHillZone.Act2")):
+        levels = rows(run_dir / "eval" / f"final-{level_set}" / "levels.csv")
+        assert [(r["level"], r["set"], r["episodes"]) for r in levels] == [
+            (f"SonicTheHedgehog-Genesis-v0/{state}", level_set, "1")
+        ]
+        assert len(rows(run_dir / "eval" / f"final-{level_set}" / "episodes.csv")) == 1
+    assert not list(run_dir.rglob("*.tmp"))
+
+
+@pytest.mark.slow
+def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path: Path) -> None:
+    cmd = sweep_args(tmp_path, "--curve-points", "2")
+    result = run(cmd)
+    assert result.returncode == 0, result.stdout + result.stderr
+    sweep_dir = tmp_path / "sweep"
+    plan = json.loads((sweep_dir / "sweep.json").read_text())
+    names = ["two-joint-s0", "two-rgc-s0"]
+    assert [r["name"] for r in plan["runs"]] == names
+    assert plan["total_steps"] == 200 and plan["curve_points"] == 2 and plan["seeds"] == [0]
+    assert plan["train_args"][:2] == ["--backend", "synthetic"]
+    assert plan["runs"][1] == {
+        "name": "two-rgc-s0",
+        "split": str((tmp_path / "two.csv").resolve()),
+        "curriculum": "rgc",
+        "options": {},
+        "label": "rgc",
+        "seed": 0,
+    }
+    status = json.loads((sweep_dir / "status.json").read_text())
+    assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
+    for name in names:
+        run_dir = sweep_dir / "runs" / name
+        check_done_run(run_dir, 200)
+        config = json.loads((run_dir / "config.json").read_text())
+        assert config["curriculum"] == name.split("-")[1] and config["seed"] == 0
+        assert config["torch_threads"] == 1, "parallel runs get one learner thread each"
+        assert config["checkpoint_interval_steps"] == 100 and config["keep_checkpoints"] == 2
+        curve = rows(run_dir / "eval" / "step_000000000100-test" / "levels.csv")
+        assert [r["set"] for r in curve] == ["test"]
+        assert "sonic_rgc.cli.evaluate" in (run_dir / "sweep.log").read_text()
+        assert status["runs"][name]["state"] == "done" and status["runs"][name]["seconds"] > 0
+        assert f"{name}: done" in result.stdout
+    logs = {name: (sweep_dir / "runs" / name / "sweep.log").read_text() for name in names}
+
+    again = run(cmd)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert again.stdout.count("done (already)") == 2
+    assert {name: (sweep_dir / "runs" / name / "sweep.log").read_text() for name in names} == logs
+    assert json.loads((sweep_dir / "status.json").read_text())["runs"] == status["runs"]
+
+    changed = run([*cmd[:-2], "--curve-points", "0"])
+    assert changed.returncode == 2 and "holds another sweep" in changed.stderr
+    assert "Traceback" not in changed.stderr
+
+
+@pytest.mark.slow
+def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None:
+    broken = tmp_path / "sweep" / "runs" / "two-rgc-s0"
+    broken.mkdir(parents=True)
+    (broken / "config.json").write_text("{not json")  # an interrupted run whose config was damaged
+    result = run(sweep_args(tmp_path))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "1 of 2 runs failed: two-rgc-s0" in result.stderr and "Traceback" not in result.stderr
+    assert "two-rgc-s0: failed" in result.stdout
+    status = json.loads((tmp_path / "sweep" / "status.json").read_text())
+    assert status["counts"] == {"done": 1, "failed": 1, "pending": 0}
+    failed = status["runs"]["two-rgc-s0"]
+    assert failed["state"] == "failed" and "corrupt" in failed["error"] and "--resume" in failed["error"]
+    assert "corrupt" in (broken / "sweep.log").read_text()
+    check_done_run(tmp_path / "sweep" / "runs" / "two-joint-s0", 200)
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
+    train_args = f"{TRAIN_ARGS} --checkpoint-interval-steps 100 --keep-checkpoints 1"
+    cmd = sweep_args(tmp_path, total_steps=400, train_args=train_args)
+    runs = [tmp_path / "sweep" / "runs" / name for name in ("two-joint-s0", "two-rgc-s0")]
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any(list(r.glob("checkpoints/step_*.pt")) and not (r / "DONE").exists() for r in runs):
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    interrupted = [r for r in runs if (r / "config.json").exists() and not (r / "DONE").exists()]
+    assert interrupted, "no run was interrupted"
+    time.sleep(0.5)  # let the killed env workers go
+
+    result = run(cmd)
+    assert result.returncode == 0, result.stdout + result.stderr
+    status = json.loads((tmp_path / "sweep" / "status.json").read_text())
+    assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
+    for run_dir in runs:
+        check_done_run(run_dir, 400)
+    for run_dir in interrupted:
+        log = (run_dir / "sweep.log").read_text()
+        assert "--resume" in log
+        if "resuming from" in log:  # killed after its first checkpoint: no episode recorded twice
+            episodes = rows(run_dir / "episodes.csv")
+            keys = [(e["round"], e["kind"], e["index"]) for e in episodes]
+            assert len(keys) == len(set(keys))
+    assert any("resuming from step_" in (r / "sweep.log").read_text() for r in interrupted)
