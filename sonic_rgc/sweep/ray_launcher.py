@@ -13,7 +13,7 @@ import os
 from collections.abc import Callable, Sequence
 from types import ModuleType
 
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.errors import ConfigError, SonicRgcError
 from sonic_rgc.sweep.runner import RunResult, RunTask, execute_run, package_root
 
 
@@ -50,15 +50,21 @@ def launch_ray(
     """
     ray = import_ray()
     runtime_env = {"env_vars": worker_env()}
-    if address is None:
-        ray.init(
-            num_cpus=max_parallel * cpus_per_run,
-            include_dashboard=False,
-            runtime_env=runtime_env,
-            log_to_driver=False,
-        )
-    else:
-        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    try:
+        if address is None:
+            ray.init(
+                num_cpus=max_parallel * cpus_per_run,
+                include_dashboard=False,
+                runtime_env=runtime_env,
+                log_to_driver=False,
+            )
+        else:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        where = f"connect to the Ray cluster at {address!r}" if address else "start a local Ray cluster"
+        raise SonicRgcError(
+            f"could not {where}: {exc}; check --ray-address (auto on a cluster node)"
+        ) from None
     try:
         remote = ray.remote(num_cpus=cpus_per_run, num_gpus=gpus_per_run, max_retries=0)(execute_run)
         pending = {remote.remote(task): task for task in tasks}

@@ -51,6 +51,9 @@ class SweepConfig:
 
     Values of --train-args and --eval-args begin with "--", so join them to the flag with "=" and
     quote them: --train-args="--preset cpu --backend synthetic". They are split like a shell line.
+    Running the same command again continues the sweep (done runs are skipped, interrupted ones
+    resumed, failed ones retried); more splits, curricula or seeds extend it; other changes to an
+    existing sweep directory are refused (use a new one).
     """
 
     out_dir: Annotated[Path, tyro.conf.Positional]
@@ -149,9 +152,8 @@ def _coerce(name: str, key: str, text: str, hint: Any) -> Any:
         try:
             return hint(text)
         except ValueError:
-            raise ConfigError(
-                f"curriculum {name}: option {key} must be a {hint.__name__}, got {text!r}"
-            ) from None
+            kind = "an integer" if hint is int else "a number"
+            raise ConfigError(f"curriculum {name}: option {key} must be {kind}, got {text!r}") from None
     return text
 
 
