@@ -86,8 +86,9 @@ class SweepConfig:
     """Runs at once (local launcher, and the size of a Ray cluster started here). Default: half the
     cores, because each run is a learner thread plus its env worker processes."""
     cpus_per_run: int | None = None
-    """CPU cores per run: its learner's --torch-threads and the Ray task's num_cpus. Default: 1 when
-    runs share the machine (Ray, or max_parallel > 1), else the trainer's own default."""
+    """CPU cores per run: the Ray task's num_cpus and its learner's --torch-threads (the env worker
+    processes come on top; a --torch-threads in --train-args takes precedence). Default: 1 when runs
+    share the machine (Ray, or max_parallel > 1), else the trainer's own default."""
     gpus_per_run: float = 0.0
     """GPUs per Ray task (num_gpus; fractions share a GPU). Use with --train-args="--device cuda"."""
     ray_address: str | None = None
