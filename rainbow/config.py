@@ -34,9 +34,9 @@ class RainbowConfig:
     num_atoms: int = 51
     """Atoms of the categorical return distribution (distributional only)."""
     v_min: float = -200.0
-    """Lowest atom of the support, in (unscaled) reward units."""
+    """Lowest atom of the support, in the units of the rewards the agent is given (after any scaling)."""
     v_max: float = 200.0
-    """Highest atom of the support, in (unscaled) reward units."""
+    """Highest atom of the support, in the units of the rewards the agent is given (after any scaling)."""
     huber_delta: float = 1.0
     """Huber-loss threshold of the scalar (non-distributional) loss."""
 
