@@ -22,7 +22,7 @@ from sonic_rgc.envs.wrappers import (
     StochasticFrameSkip,
     WarpFrame,
 )
-from sonic_rgc.errors import LevelError
+from sonic_rgc.errors import ConfigError, LevelError
 from sonic_rgc.levels import Level
 
 LEVEL = Level("ScriptedGame-Genesis", "Level1")
@@ -228,3 +228,37 @@ def test_the_wrapped_env_passes_gymnasiums_checker() -> None:
         check_env(env, skip_render_check=True)
     assert env.observation_space == gym.spaces.Box(0, 255, (4, 84, 84), np.uint8)
     assert env.action_space == gym.spaces.Discrete(7)
+
+
+def test_stall_limit_truncates_only_after_that_many_steps_without_progress() -> None:
+    # Frames pay +1 for 40 frames (10 agent steps), then 0 and -1 (moving back) for 160 frames.
+    rewards = [1.0] * 40 + [0.0] * 80 + [-1.0] * 80
+    env = wrap_contest(
+        ScriptedSonicEnv(rewards=rewards), LEVEL, seed=0, options=EnvOptions(stall_limit_steps=30)
+    )
+    env.reset()
+    steps = 0
+    while True:
+        _, _, terminated, truncated, info = env.step(1)
+        steps += 1
+        if terminated or truncated:
+            break
+    assert (terminated, truncated) == (False, True)
+    assert steps == 10 + 30 and info["episode"]["length"] == 40
+    assert info["episode"]["return"] == 40.0 - 40.0  # progress 40, then backed up 40 (10 steps of -4)
+
+
+def test_stall_limit_resets_with_new_progress_and_is_off_by_default() -> None:
+    rewards = [1.0] * 4 + [0.0] * 100  # one step of progress every 26 agent steps
+    env = wrap_contest(
+        ScriptedSonicEnv(rewards=rewards), LEVEL, seed=0, options=EnvOptions(stall_limit_steps=30)
+    )
+    env.reset()
+    for _ in range(300):
+        _, _, terminated, truncated, _ = env.step(1)
+        assert not (terminated or truncated)
+    with pytest.raises(ConfigError, match="stall_limit_steps"):
+        EnvOptions(stall_limit_steps=-1)
+    plain = wrap_contest(ScriptedSonicEnv(rewards=[0.0]), LEVEL, seed=0)
+    plain.reset()
+    assert not any(plain.step(1)[3] for _ in range(1000))

@@ -20,6 +20,7 @@ from sonic_rgc.envs.wrappers import (
     LevelMonitor,
     RewardScaler,
     SonicDiscretizer,
+    StallLimit,
     StochasticFrameSkip,
     WarpFrame,
 )
@@ -43,6 +44,9 @@ class EnvOptions:
     """Emulator frames per agent step (StochasticFrameSkip's n); rewards are summed over them."""
     time_limit_steps: int = 4500
     """Agent steps before an episode is truncated (4,500 x 4 frames = 5 minutes of play)."""
+    stall_limit_steps: int = 0
+    """Truncate an episode after this many agent steps without a new best contest return; 0 = never
+    (the contest's rule). For small budgets: a stuck agent otherwise plays out the time limit."""
     frame_stack: int = 4
     """Number of 84x84 frames stacked into one observation."""
 
@@ -51,6 +55,8 @@ class EnvOptions:
             raise ConfigError(f"sticky_prob must be in [0, 1], got {self.sticky_prob}")
         if self.reward_scale <= 0.0:
             raise ConfigError(f"reward_scale must be > 0, got {self.reward_scale}")
+        if self.stall_limit_steps < 0:
+            raise ConfigError(f"stall_limit_steps must be >= 0 (0 = off), got {self.stall_limit_steps}")
         for name in ("frames_per_step", "time_limit_steps", "frame_stack"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -83,6 +89,8 @@ def wrap_contest(raw_env: gym.Env, level: Level, seed: int = 0, options: EnvOpti
     env = SonicDiscretizer(raw_env)
     env = StochasticFrameSkip(env, n=opts.frames_per_step, stickprob=opts.sticky_prob, seed=seed)
     env = TimeLimit(env, max_episode_steps=opts.time_limit_steps)
+    if opts.stall_limit_steps:
+        env = StallLimit(env, opts.stall_limit_steps)
     env = LevelMonitor(env, level, seed=seed)
     if opts.allow_backtracking:
         env = AllowBacktracking(env)

@@ -3,9 +3,10 @@
 The raw env (stable-retro or the synthetic platformer) emulates one frame per step, takes a
 MultiBinary(12) Genesis button array and returns 224x320x3 RGB frames with the contest reward.
 ``sonic_rgc.envs.make_env`` stacks these wrappers in this order (bottom up):
-``SonicDiscretizer -> StochasticFrameSkip -> TimeLimit -> LevelMonitor -> AllowBacktracking ->
-RewardScaler -> WarpFrame -> FrameStack``. ``LevelMonitor`` sits under the reward wrappers so that the
-return it reports is the unscaled contest return; its ``info`` keys travel up unchanged.
+``SonicDiscretizer -> StochasticFrameSkip -> TimeLimit -> [StallLimit] -> LevelMonitor ->
+AllowBacktracking -> RewardScaler -> WarpFrame -> FrameStack`` (StallLimit only when enabled).
+``LevelMonitor`` sits under the reward wrappers so that the return it reports is the unscaled
+contest return; its ``info`` keys travel up unchanged.
 """
 
 from __future__ import annotations
@@ -86,6 +87,41 @@ class StochasticFrameSkip(gym.Wrapper):
             if terminated or truncated:
                 break
         return obs, total_reward, terminated, truncated, info
+
+
+class StallLimit(gym.Wrapper):
+    """Truncate an episode after ``limit_steps`` agent steps without a new best contest return.
+
+    Not part of the contest (which only truncates at 4,500 steps): an aid for small budgets, where an
+    agent stuck at a wall would otherwise fill the replay (and its evaluation) with thousands of
+    identical steps. Moving back to gain a run-up does not reset the count, so keep the limit well
+    above the few dozen steps such a manoeuvre takes.
+    """
+
+    def __init__(self, env: gym.Env, limit_steps: int) -> None:
+        super().__init__(env)
+        if limit_steps < 1:
+            raise ValueError(f"limit_steps must be >= 1, got {limit_steps}")
+        self.limit_steps = limit_steps
+        self._return = 0.0
+        self._best = 0.0
+        self._idle_steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._return = self._best = 0.0
+        self._idle_steps = 0
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action: Any):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._return += float(reward)
+        if self._return > self._best:
+            self._best = self._return
+            self._idle_steps = 0
+        else:
+            self._idle_steps += 1
+        stalled = self._idle_steps >= self.limit_steps
+        return obs, reward, terminated, truncated or (stalled and not terminated), info
 
 
 class LevelMonitor(gym.Wrapper):
