@@ -102,7 +102,8 @@ class RainbowAgent:
     def act(self, obs: np.ndarray, greedy: bool = False) -> np.ndarray:
         """Actions [N] int64 for a batch of observations [N, *obs_shape] uint8.
 
-        greedy: noisy layers use their mean weights and epsilon is 0 (evaluation).
+        greedy: noisy layers use their mean weights and epsilon is 0 (evaluation). Otherwise, before
+        learning starts and with ``random_warmup``, the actions are uniformly random.
         """
         obs = np.asarray(obs)
         if obs.ndim != 4 or obs.shape[1:] != self.obs_shape or obs.dtype != np.uint8:
@@ -110,6 +111,8 @@ class RainbowAgent:
                 f"act expects uint8 observations of shape (N, {', '.join(map(str, self.obs_shape))}), "
                 f"got {obs.dtype} of shape {obs.shape}"
             )
+        if not greedy and self.config.random_warmup and self.steps < self.config.learning_starts_steps:
+            return self.rng.integers(self.num_actions, size=len(obs)).astype(np.int64)
         if not greedy:
             if self.config.noisy and self.act_calls % self.config.noise_resample_period_steps == 0:
                 self.online.reset_noise(self.noise_generator)

@@ -81,6 +81,10 @@ class RainbowConfig:
     # --- schedule ------------------------------------------------------------------------------
     learning_starts_steps: int = 20_000
     """No learn step before this many agent steps (and never before the replay holds a batch)."""
+    random_warmup: bool = True
+    """Act uniformly at random until ``learning_starts_steps`` (Dopamine's warm-up), so the first
+    replay holds varied data; False acts with the untrained network from the start (Kaixhin/Rainbow),
+    whose near-constant choice can keep a whole run from ever seeing a reward."""
     update_period_steps: int = 1
     """One learn step every this many agent steps (1 = one update per agent step)."""
     target_update_steps: int = 8_192

@@ -168,3 +168,15 @@ def test_bf16_autocast_switch_stays_close_to_fp32():
     batch = fp32.replay.sample(16)
     assert bf16.learn(batch)["loss"] == pytest.approx(fp32.learn(batch)["loss"], rel=0.02)
     assert not RainbowConfig().amp_bf16, "the default must stay fp32"
+
+
+def test_random_warmup_acts_uniformly_until_learning_starts() -> None:
+    config = SMALL.replace(noisy=False, epsilon_start=0.0, epsilon_final=0.0, learning_starts_steps=50)
+    obs = random_obs(np.random.default_rng(0), 1)
+    warm = RainbowAgent(config, num_actions=4, device="cpu", seed=0)
+    counts = np.bincount(np.concatenate([warm.act(obs) for _ in range(400)]), minlength=4)
+    assert counts.min() > 60, counts  # uniform: about 100 each
+    warm.step(50)
+    assert len({int(warm.act(obs)[0]) for _ in range(50)}) == 1  # learning has started: greedy
+    cold = RainbowAgent(config.replace(random_warmup=False), num_actions=4, device="cpu", seed=0)
+    assert len({int(cold.act(obs)[0]) for _ in range(50)}) == 1
