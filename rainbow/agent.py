@@ -127,6 +127,12 @@ class RainbowAgent:
             actions[explore] = self.rng.integers(self.num_actions, size=int(explore.sum()))
         return actions
 
+    def seed_acting(self, seed: int) -> None:
+        """Reseed the generators acting draws from (noise samples, epsilon and warm-up actions), so an
+        evaluation of a loaded agent is reproducible from its own seed."""
+        self.noise_generator.manual_seed(int(seed))
+        self.rng = np.random.default_rng(int(seed))
+
     # --- learning ------------------------------------------------------------------------------
     def learn(self, batch: ReplayBatch | None = None) -> dict[str, float]:
         """One update on a replay sample (or on the given batch): loss, gradient step, priorities."""

@@ -187,21 +187,26 @@ over the 200M-frame (50M-step) run. Rewards are expected clipped to [-1, 1], as 
 CPU = RainbowConfig(
     encoder="small",
     hidden_size=256,
+    v_min=-1000.0,
+    v_max=1000.0,
     learning_rate=2.5e-4,
     max_grad_norm=10.0,
-    learning_starts_steps=5_000,
-    update_period_steps=4,
+    learning_starts_steps=1_000,
+    update_period_steps=2,
     target_update_steps=2_000,
     replay_capacity=100_000,
 )
-"""Fast experiments on two CPU cores (aim: a sweep of ~30 agents x 100k steps in a few CPU-hours).
-The small encoder and 256 hidden units cut a learn step to about a third of the contest network's
-compute (1.1 vs 3.4 GFLOP); one update every 4 agent steps (Hessel's ratio) keeps learning from
-dominating the step rate. Measured on this project's 2-core machine: 22-32 updates/s, so learning
-alone caps a run near 90-130 agent steps/s (end to end about 70), short of that aim. Learning starts
-at 5k steps and the target syncs every 2k steps so that a 100k-step run spends most of its budget
-learning; a 100k-frame replay (0.7 GB) holds the whole run. The larger lr (2.5e-4, the Nature DQN
-value) and gradient clipping at 10 suit the few updates (25k-50k) such a run makes."""
+"""Short experiments on two CPU cores (runs of 10k-100k agent steps). The small encoder and 256
+hidden units cut a learn step to about a third of the contest network's compute (1.1 vs 3.4 GFLOP).
+The support [-1000, 1000] covers the unscaled contest reward's discounted returns (a running agent
+earns 5-20 per step, so returns reach the hundreds to thousands at gamma 0.99); the contest's
+[-200, 200] saturates there, and a saturated support cannot tell running from standing at a wall.
+One update every 2 agent steps, learning from 1k steps (random actions until then) and a target
+sync every 2k steps make a 12k-step run do 5.5k updates. The larger lr (2.5e-4, Nature DQN's) and
+gradient clipping at 10 suit so few updates. Measured on this project's 2-core machine, Joint on
+two synthetic levels for 12k steps (stall limit 150): the noisy policy scores 2.0x and 2.9x the
+random policy (seeds 0 and 1), see tests/test_train_learning.py."""
+
 
 PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU}
 """The named presets."""

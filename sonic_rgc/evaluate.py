@@ -30,6 +30,10 @@ from sonic_rgc.train.rundir import RunDir
 from sonic_rgc.train.trainer import NUM_ACTIONS
 
 LEVEL_SETS = ("train", "test", "all")
+POLICIES = ("greedy", "noisy")
+"""``greedy``: argmax of Q with the noisy layers at their mean weights (no exploration noise);
+``noisy``: argmax of Q under a fresh noise sample every step, the policy the agent trains with (and
+the way the contest's Rainbow played, whose noisy layers had no noise-free mode)."""
 COMPLETION_RETURN = 8999.0
 """A contest return this high means the level was finished: progress to the end is worth 9,000."""
 
@@ -118,8 +122,9 @@ def run_episodes(
     num_envs: int,
     seed: int,
     record_first: bool = False,
+    policy: str = "greedy",
 ) -> tuple[list[EpisodeResult], dict[str, list[np.ndarray]]]:
-    """Play ``jobs`` (level, set, episode index) greedily on ``num_envs`` workers."""
+    """Play ``jobs`` (level, set, episode index) with ``policy`` (see POLICIES) on ``num_envs`` workers."""
     queue = collections.deque(jobs)
     results: list[EpisodeResult] = []
     frames: dict[str, list[np.ndarray]] = {}
@@ -141,7 +146,7 @@ def run_episodes(
                         recording[i] = name
                         frames[name] = [obs[i][-1].copy()]
             busy = [i for i in range(num_envs) if slots[i] is not None]
-            actions = agent.act(np.stack([obs[i] for i in busy]), greedy=True)
+            actions = agent.act(np.stack([obs[i] for i in busy]), greedy=policy == "greedy")
             step = workers.step({i: int(a) for i, a in zip(busy, actions, strict=True)})
             for i in busy:
                 result = step[i]
@@ -234,6 +239,7 @@ def evaluate(
     out_dir: Path | None = None,
     video: bool = False,
     time_limit_steps: int | None = None,
+    policy: str = "greedy",
 ) -> Evaluation:
     """Evaluate the agent of ``source`` (run directory or checkpoint) and write its results.
 
@@ -243,8 +249,11 @@ def evaluate(
         raise ConfigError(f"--episodes must be at least 1, got {episodes_per_level}")
     if num_envs < 1:
         raise ConfigError(f"--num-envs must be at least 1, got {num_envs}")
+    if policy not in POLICIES:
+        raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {policy!r}")
     checkpoint, run = resolve_checkpoint(source)
     agent, config = load_agent(checkpoint, device)
+    agent.seed_acting(seed)
     split_source = run.split if run is not None else config.split
     chosen = select_levels(levels, split_source)
     env_options = config.env
@@ -253,7 +262,7 @@ def evaluate(
     factory = EnvFactory(backend=backend or config.backend, options=env_options)
     jobs = [(lvl, set_name, e) for lvl, set_name in chosen for e in range(episodes_per_level)]
     results, frames = run_episodes(
-        agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video
+        agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video, policy=policy
     )
     summary = summarise(results)
     if out_dir is None:
@@ -270,6 +279,7 @@ def evaluate(
         "num_envs": num_envs,
         "episodes_per_level": episodes_per_level,
         "time_limit_steps": env_options.time_limit_steps,
+        "policy": policy,
         "levels": levels if isinstance(levels, str) else list(levels),
     }
     atomic_write_json(

@@ -120,6 +120,15 @@ def test_evaluate_writes_results_and_prints_a_table(tmp_path: Path) -> None:
     )
     assert again.returncode == 0, again.stderr
     assert rows(tmp_path / "e2" / "episodes.csv") == episodes, "the same seed must give the same results"
+    noisy = [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "2", "--policy", "noisy"]
+    first = run([*noisy, "--out-dir", str(tmp_path / "n1")])
+    second = run([*noisy, "--out-dir", str(tmp_path / "n2")])
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert json.loads((tmp_path / "n1" / "levels.json").read_text())["policy"] == "noisy"
+    assert rows(tmp_path / "n1" / "episodes.csv") == rows(tmp_path / "n2" / "episodes.csv")
+    bad = run([*EVALUATE, str(run_dir), "--policy", "sampled"])
+    assert bad.returncode == 2 and "--policy must be one of greedy, noisy" in bad.stderr
+    assert "Traceback" not in bad.stderr
 
 
 @pytest.mark.slow

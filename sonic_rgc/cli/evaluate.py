@@ -37,6 +37,9 @@ class EvaluateArgs:
     """Write a GIF of the agent's view of the first episode on each level."""
     time_limit_steps: int | None = None
     """Episode time limit in agent steps (default: the run's, 4,500 as the contest scored)."""
+    policy: str = "greedy"
+    """``greedy`` (noisy layers at their mean weights) or ``noisy`` (a fresh noise sample every step,
+    the policy the agent trains with, as the contest's Rainbow played)."""
 
 
 def format_table(evaluation: Evaluation) -> str:
@@ -71,6 +74,7 @@ def run(argv: list[str]) -> Evaluation:
         out_dir=args.out_dir,
         video=args.video,
         time_limit_steps=args.time_limit_steps,
+        policy=args.policy,
     )
     print(format_table(evaluation))
     print(f"results: {evaluation.out_dir}")

@@ -13,6 +13,7 @@ import tyro
 from rainbow.config import get_preset
 from sonic_rgc.cli import guarded
 from sonic_rgc.cli.evaluate import format_table
+from sonic_rgc.envs import EnvOptions
 from sonic_rgc.evaluate import evaluate
 from sonic_rgc.train.config import TrainConfig
 from sonic_rgc.train.trainer import train
@@ -33,6 +34,10 @@ class QuickstartArgs:
     eval_time_limit_steps: int = 1_000
     """Time limit of the final evaluation episodes (a quick look; reported results play the full
     4,500-step episodes)."""
+    stall_limit_steps: int = 150
+    """End an episode after this many agent steps without progress (training and evaluation)."""
+    policy: str = "noisy"
+    """Policy of the final evaluation: ``noisy`` (as the agent trains) or ``greedy`` (mean weights)."""
     curriculum: str = "rgc"
     """joint, epopt or rgc."""
     split: str = "sonic1-split1"
@@ -48,7 +53,8 @@ def run(argv: list[str]) -> None:
         curriculum=args.curriculum,
         backend="synthetic",
         preset="cpu",
-        rainbow=get_preset("cpu").replace(learning_starts_steps=2_000),
+        rainbow=get_preset("cpu"),
+        env=EnvOptions(stall_limit_steps=args.stall_limit_steps),
         total_steps=args.total_steps,
         seed=args.seed,
         checkpoint_interval_steps=max(1, args.total_steps // 2),
@@ -60,6 +66,7 @@ def run(argv: list[str]) -> None:
         levels="all",
         episodes_per_level=args.episodes,
         time_limit_steps=args.eval_time_limit_steps,
+        policy=args.policy,
     )
     print(format_table(evaluation))
     print(f"run directory: {run_dir.root} (tensorboard --logdir {run_dir.tensorboard})")

@@ -44,6 +44,9 @@ class TrainConfig:
     score them by the contest return so far; 0 plays them to the end like training episodes (the
     paper's protocol). A greedy agent that stalls at a wall otherwise spends the whole 4,500-step
     time limit on every evaluation."""
+    eval_policy: str = "greedy"
+    """How curriculum evaluation episodes act: ``greedy`` (noisy layers at their mean weights) or
+    ``noisy`` (a fresh noise sample every step, as training episodes act)."""
     num_envs: int = 2
     """Parallel environments, one subprocess each (stable-retro allows one emulator per process)."""
     seed: int = 0
@@ -73,6 +76,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+        if self.eval_policy not in ("greedy", "noisy"):
+            raise ConfigError(f"--eval-policy must be greedy or noisy, got {self.eval_policy!r}")
         if self.eval_max_steps < 0:
             raise ConfigError(f"--eval-max-steps must be >= 0 (0 = no cap), got {self.eval_max_steps}")
         if self.torch_threads < 0:

@@ -175,6 +175,7 @@ class TrainingLoop:
         level_of: Callable[[Any], Level],
         hooks: LoopHooks,
         eval_max_steps: int = 0,
+        eval_greedy: bool = True,
     ) -> None:
         self.agent = agent
         self.replay = agent.replay
@@ -186,6 +187,7 @@ class TrainingLoop:
         self.level_of = level_of
         self.hooks = hooks
         self.eval_max_steps = eval_max_steps
+        self.eval_greedy = eval_greedy
         self.slots = [Slot() for _ in range(workers.num_envs)]
         self.rounds: list[RoundRun] = []
         self.draining = False
@@ -251,7 +253,7 @@ class TrainingLoop:
             evals = evals[: max(0, remaining)]
             remaining -= len(evals)
         train = train[: max(0, remaining)]
-        actions = {**self._actions(train, greedy=False), **self._actions(evals, greedy=True)}
+        actions = {**self._actions(train, greedy=False), **self._actions(evals, greedy=self.eval_greedy)}
         if not actions:
             return
         self.workers.step_async(actions)

@@ -309,6 +309,7 @@ class Run:
                     total_steps=self.config.total_steps,
                     charge_eval_steps=self.config.charge_eval_steps,
                     eval_max_steps=self.config.eval_max_steps,
+                    eval_greedy=self.config.eval_policy == "greedy",
                     level_of=lambda task: task["level"],
                     hooks=LoopHooks(
                         on_episode=self.on_episode,
