@@ -16,6 +16,7 @@ from sonic_rgc.results import (
     load_sweep,
     read_curriculum,
 )
+from sonic_rgc.results.figures import pool_curve_points
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
 
 
@@ -83,3 +84,13 @@ def test_figure6_needs_a_run_with_curriculum_rows(tmp_path: Path) -> None:
     run_dir = write_run(tmp_path / "run")
     with pytest.raises(ResultsError, match=r"curriculum\.csv does not exist"):
         figure6(run_dir, tmp_path / "fig6")
+
+
+def test_curve_points_are_pooled_by_rank_across_runs() -> None:
+    a = {5136: {"x": 100.0, "y": 300.0}, 10149: {"x": 400.0, "y": 400.0}, 20000: {"x": 900.0, "y": 1100.0}}
+    b = {5175: {"x": 300.0, "y": 300.0}, 10768: {"x": 0.0, "y": 200.0}, 20000: {"x": 500.0, "y": 500.0}}
+    pooled = pool_curve_points([a, b, {}])
+    assert [step for step, _ in pooled] == [5155.5, 10458.5, 20000.0]
+    assert [scores.tolist() for _, scores in pooled] == [[200.0, 300.0], [400.0, 100.0], [1000.0, 500.0]]
+    shorter = pool_curve_points([a, {7000: {"x": 50.0}}])
+    assert [len(scores) for _, scores in shorter] == [2, 1, 1]

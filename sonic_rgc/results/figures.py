@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -96,10 +96,27 @@ def _mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple
     return mean, float(ci.low), float(ci.high)
 
 
+def pool_curve_points(curves: list[Mapping[int, Mapping[str, float]]]) -> list[tuple[float, np.ndarray]]:
+    """Pool the k-th learning-curve point of every run: (mean step, per-run mean level return).
+
+    Checkpoints are taken between rounds, so runs put their k-th point at nearly, not exactly, the
+    same step; pooling by rank keeps one point per checkpoint instead of one per run.
+    """
+    ranked = [sorted(curve.items()) for curve in curves if curve]
+    pooled = []
+    for k in range(max((len(curve) for curve in ranked), default=0)):
+        at_k = [curve[k] for curve in ranked if k < len(curve)]
+        step = float(np.mean([step for step, _ in at_k]))
+        pooled.append((step, np.array([np.mean(list(returns.values())) for _, returns in at_k])))
+    return pooled
+
+
 def learning_curves(
     results: SweepResults, stem: str | Path, *, reps: int = DEFAULT_REPS, seed: int = 0
 ) -> list[Path] | None:
     """Test-level return per label over training (mean over agents, shaded 95% CI), a panel per game/split.
+
+    The k-th curve point of every run of a label is pooled (see :func:`pool_curve_points`).
 
     Returns None when no run has learning-curve points (a sweep run with curve_points = 0).
     """
@@ -117,11 +134,9 @@ def learning_curves(
             runs = [r for r in curved if (r.game, r.split, r.label) == (game, split, label)]
             if not runs:
                 continue
-            steps = sorted({step for run in runs for step in run.curve})
-            points = []
-            for step in steps:
-                scores = np.array([np.mean(list(r.curve[step].values())) for r in runs if step in r.curve])
-                points.append(_mean_band(scores, reps, rng))
+            pooled = pool_curve_points([run.curve for run in runs])
+            steps = [step for step, _ in pooled]
+            points = [_mean_band(scores, reps, rng) for _, scores in pooled]
             mean, low, high = (np.array(column) for column in zip(*points, strict=True))
             ax.plot(steps, mean, marker="o", markersize=3, color=f"C{i}", label=f"{label} (n={len(runs)})")
             ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.2, linewidth=0)
