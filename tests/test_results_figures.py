@@ -86,11 +86,15 @@ def test_figure6_needs_a_run_with_curriculum_rows(tmp_path: Path) -> None:
         figure6(run_dir, tmp_path / "fig6")
 
 
-def test_curve_points_are_pooled_by_rank_across_runs() -> None:
+def test_curve_points_are_pooled_on_the_checkpoint_grid() -> None:
     a = {5136: {"x": 100.0, "y": 300.0}, 10149: {"x": 400.0, "y": 400.0}, 20000: {"x": 900.0, "y": 1100.0}}
     b = {5175: {"x": 300.0, "y": 300.0}, 10768: {"x": 0.0, "y": 200.0}, 20000: {"x": 500.0, "y": 500.0}}
-    pooled = pool_curve_points([a, b, {}])
-    assert [step for step, _ in pooled] == [5155.5, 10458.5, 20000.0]
+    pooled = pool_curve_points([a, b, {}], total_steps=20_000)
+    assert [step for step, _ in pooled] == [20_000 / 3, 40_000 / 3, 20_000.0]
     assert [scores.tolist() for _, scores in pooled] == [[200.0, 300.0], [400.0, 100.0], [1000.0, 500.0]]
-    shorter = pool_curve_points([a, {7000: {"x": 50.0}}])
-    assert [len(scores) for _, scores in shorter] == [2, 1, 1]
+    # A late checkpoint (19.2k, an EPOpt round ending late) next to the final one: the final one counts.
+    late = {9700: {"x": 10.0}, 14500: {"x": 20.0}, 19200: {"x": 30.0}, 20000: {"x": 40.0}}
+    short = {9926: {"x": 1.0}, 14891: {"x": 2.0}, 20000: {"x": 3.0}}
+    pooled = pool_curve_points([late, short], total_steps=20_000)
+    assert [step for step, _ in pooled] == [10_000.0, 15_000.0, 20_000.0]
+    assert [scores.tolist() for _, scores in pooled] == [[10.0, 1.0], [20.0, 2.0], [40.0, 3.0]]

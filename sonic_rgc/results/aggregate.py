@@ -98,9 +98,11 @@ def ratio_of_means(scores: np.ndarray, joint: np.ndarray) -> np.ndarray:
 
 
 def iqm_normalised(scores: np.ndarray, joint: np.ndarray) -> np.ndarray:
-    """IQM of the label's scores, each divided by Joint's mean on the same level."""
+    """IQM of the label's scores, each divided by Joint's mean on the same level (NaN where a
+    bootstrap sample of Joint scores 0 on a level: the ratio is undefined there)."""
     _, metrics = _rliable()
-    return np.array([metrics.aggregate_iqm(scores / joint.mean(axis=0))])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.array([metrics.aggregate_iqm(scores / joint.mean(axis=0))])
 
 
 def interval(

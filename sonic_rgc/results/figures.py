@@ -96,19 +96,33 @@ def _mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple
     return mean, float(ci.low), float(ci.high)
 
 
-def pool_curve_points(curves: list[Mapping[int, Mapping[str, float]]]) -> list[tuple[float, np.ndarray]]:
-    """Pool the k-th learning-curve point of every run: (mean step, per-run mean level return).
+def pool_curve_points(
+    curves: list[Mapping[int, Mapping[str, float]]], total_steps: int
+) -> list[tuple[float, np.ndarray]]:
+    """Pool the runs' learning-curve points on a common grid: (grid step, per-run mean level return).
 
-    Checkpoints are taken between rounds, so runs put their k-th point at nearly, not exactly, the
-    same step; pooling by rank keeps one point per checkpoint instead of one per run.
+    A sweep with K curve points asks for checkpoints every total_steps / K steps, but checkpoints are
+    taken between rounds, so a run's k-th point lands at or a little after its due step (EPOpt's
+    20-episode rounds can push it close to the next one). Each point goes to the nearest grid step
+    k * total_steps / K (K the most points any run has); a run with two points at one grid step keeps
+    the nearer (the final checkpoint sits exactly on the last).
     """
-    ranked = [sorted(curve.items()) for curve in curves if curve]
-    pooled = []
-    for k in range(max((len(curve) for curve in ranked), default=0)):
-        at_k = [curve[k] for curve in ranked if k < len(curve)]
-        step = float(np.mean([step for step, _ in at_k]))
-        pooled.append((step, np.array([np.mean(list(returns.values())) for _, returns in at_k])))
-    return pooled
+    curves = [curve for curve in curves if curve]
+    num_points = max((len(curve) for curve in curves), default=0)
+    if num_points == 0:
+        return []
+    grid = [total_steps * (k + 1) / num_points for k in range(num_points)]
+    binned: list[list[float]] = [[] for _ in grid]
+    for curve in curves:
+        nearest: dict[int, tuple[float, float]] = {}
+        for step, returns in curve.items():
+            k = min(range(num_points), key=lambda i: abs(grid[i] - step))
+            distance = abs(grid[k] - step)
+            if k not in nearest or distance < nearest[k][0]:
+                nearest[k] = (distance, float(np.mean(list(returns.values()))))
+        for k, (_, score) in nearest.items():
+            binned[k].append(score)
+    return [(grid[k], np.array(scores)) for k, scores in enumerate(binned) if scores]
 
 
 def learning_curves(
@@ -134,7 +148,8 @@ def learning_curves(
             runs = [r for r in curved if (r.game, r.split, r.label) == (game, split, label)]
             if not runs:
                 continue
-            pooled = pool_curve_points([run.curve for run in runs])
+            total_steps = max(run.total_steps or max(run.curve) for run in runs)
+            pooled = pool_curve_points([run.curve for run in runs], total_steps)
             steps = [step for step, _ in pooled]
             points = [_mean_band(scores, reps, rng) for _, scores in pooled]
             mean, low, high = (np.array(column) for column in zip(*points, strict=True))
