@@ -25,15 +25,11 @@ from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import atomic_open, atomic_write_json
 from sonic_rgc.levels import Level, load_split
 from sonic_rgc.train.checkpoint import load_checkpoint
-from sonic_rgc.train.config import TrainConfig
+from sonic_rgc.train.config import POLICIES, TrainConfig
 from sonic_rgc.train.rundir import RunDir
 from sonic_rgc.train.trainer import NUM_ACTIONS
 
 LEVEL_SETS = ("train", "test", "all")
-POLICIES = ("greedy", "noisy")
-"""``greedy``: argmax of Q with the noisy layers at their mean weights (no exploration noise);
-``noisy``: argmax of Q under a fresh noise sample every step, the policy the agent trains with (and
-the way the contest's Rainbow played, whose noisy layers had no noise-free mode)."""
 COMPLETION_RETURN = 8999.0
 """A contest return this high means the level was finished: progress to the end is worth 9,000."""
 

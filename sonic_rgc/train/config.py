@@ -15,6 +15,12 @@ from sonic_rgc.errors import ConfigError
 Backend = Literal["auto", "retro", "synthetic"]
 
 
+POLICIES = ("greedy", "noisy")
+"""How an evaluation acts. ``greedy``: argmax of Q with the noisy layers at their mean weights (no
+exploration noise); ``noisy``: argmax of Q under a fresh noise sample every step, the policy the agent
+trains with (and the way the contest's Rainbow played, whose noisy layers had no noise-free mode)."""
+
+
 @dataclass
 class TrainConfig:
     """Everything that decides a training run (the CLI mirrors these fields)."""
@@ -76,7 +82,7 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
-        if self.eval_policy not in ("greedy", "noisy"):
+        if self.eval_policy not in POLICIES:
             raise ConfigError(f"--eval-policy must be greedy or noisy, got {self.eval_policy!r}")
         if self.eval_max_steps < 0:
             raise ConfigError(f"--eval-max-steps must be >= 0 (0 = no cap), got {self.eval_max_steps}")
