@@ -1,7 +1,7 @@
-"""Held-out evaluation: a trained agent, greedy, on a set of levels, with the contest's scoring.
+"""Held-out evaluation: a trained agent on a set of levels, with the contest's scoring.
 
 ``evaluate(source, levels=..., episodes_per_level=...)`` loads the agent from a run directory (its
-final or newest checkpoint) or a checkpoint file, plays ``episodes_per_level`` greedy episodes on
+final or newest checkpoint) or a checkpoint file, plays ``episodes_per_level`` episodes on
 each level across parallel workers (lockstep, so a seed gives the same results for the same number
 of workers), and writes per-episode and per-level results as CSV and JSON, plus optional GIFs of the
 agent's view of one episode per level.
@@ -30,6 +30,9 @@ from sonic_rgc.train.rundir import RunDir
 from sonic_rgc.train.trainer import NUM_ACTIONS
 
 LEVEL_SETS = ("train", "test", "all")
+EVAL_POLICIES = (*POLICIES, "random")
+"""The agent's policies (see POLICIES) and ``random``: uniformly random actions under the run's own
+preprocessing and episode rules, the baseline a trained agent must beat (seeded by the evaluation seed)."""
 COMPLETION_RETURN = 8999.0
 """A contest return this high means the level was finished: progress to the end is worth 9,000."""
 
@@ -120,7 +123,8 @@ def run_episodes(
     record_first: bool = False,
     policy: str = "greedy",
 ) -> tuple[list[EpisodeResult], dict[str, list[np.ndarray]]]:
-    """Play ``jobs`` (level, set, episode index) with ``policy`` (see POLICIES) on ``num_envs`` workers."""
+    """Play ``jobs`` (level, set, episode index) with ``policy`` (EVAL_POLICIES) on ``num_envs`` workers."""
+    random_actions = np.random.default_rng(seed) if policy == "random" else None
     queue = collections.deque(jobs)
     results: list[EpisodeResult] = []
     frames: dict[str, list[np.ndarray]] = {}
@@ -142,7 +146,10 @@ def run_episodes(
                         recording[i] = name
                         frames[name] = [obs[i][-1].copy()]
             busy = [i for i in range(num_envs) if slots[i] is not None]
-            actions = agent.act(np.stack([obs[i] for i in busy]), greedy=policy == "greedy")
+            if random_actions is not None:
+                actions = random_actions.integers(NUM_ACTIONS, size=len(busy))
+            else:
+                actions = agent.act(np.stack([obs[i] for i in busy]), greedy=policy == "greedy")
             step = workers.step({i: int(a) for i, a in zip(busy, actions, strict=True)})
             for i in busy:
                 result = step[i]
@@ -245,8 +252,8 @@ def evaluate(
         raise ConfigError(f"--episodes must be at least 1, got {episodes_per_level}")
     if num_envs < 1:
         raise ConfigError(f"--num-envs must be at least 1, got {num_envs}")
-    if policy not in POLICIES:
-        raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {policy!r}")
+    if policy not in EVAL_POLICIES:
+        raise ConfigError(f"--policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
     checkpoint, run = resolve_checkpoint(source)
     agent, config = load_agent(checkpoint, device)
     agent.seed_acting(seed)

@@ -126,8 +126,14 @@ def test_evaluate_writes_results_and_prints_a_table(tmp_path: Path) -> None:
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     assert json.loads((tmp_path / "n1" / "levels.json").read_text())["policy"] == "noisy"
     assert rows(tmp_path / "n1" / "episodes.csv") == rows(tmp_path / "n2" / "episodes.csv")
+    uniform = [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "2", "--policy", "random"]
+    first = run([*uniform, "--out-dir", str(tmp_path / "r1")])
+    second = run([*uniform, "--out-dir", str(tmp_path / "r2")])
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert rows(tmp_path / "r1" / "episodes.csv") == rows(tmp_path / "r2" / "episodes.csv")
+    assert rows(tmp_path / "r1" / "episodes.csv") != rows(tmp_path / "n1" / "episodes.csv")
     bad = run([*EVALUATE, str(run_dir), "--policy", "sampled"])
-    assert bad.returncode == 2 and "--policy must be one of greedy, noisy" in bad.stderr
+    assert bad.returncode == 2 and "--policy must be one of greedy, noisy, random" in bad.stderr
     assert "Traceback" not in bad.stderr
 
 

@@ -1,4 +1,4 @@
-"""``scripts/evaluate.py RUN_DIR_OR_CHECKPOINT``: greedy evaluation on the split's levels."""
+"""``scripts/evaluate.py RUN_DIR_OR_CHECKPOINT``: evaluation on the split's levels."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from sonic_rgc.evaluate import Evaluation, evaluate
 
 @dataclass
 class EvaluateArgs:
-    """Evaluate a trained agent (greedy, contest scoring) on train, test or named levels."""
+    """Evaluate a trained agent (contest scoring) on train, test or named levels."""
 
     source: Annotated[Path, tyro.conf.Positional]
     """A run directory (uses its final or newest checkpoint) or a checkpoint file."""
@@ -39,7 +39,8 @@ class EvaluateArgs:
     """Episode time limit in agent steps (default: the run's, 4,500 as the contest scored)."""
     policy: str = "greedy"
     """``greedy`` (noisy layers at their mean weights) or ``noisy`` (a fresh noise sample every step,
-    the policy the agent trains with, as the contest's Rainbow played)."""
+    the policy the agent trains with, as the contest's Rainbow played), or ``random`` (uniformly random
+    actions under the run's preprocessing: the baseline to compare with)."""
 
 
 def format_table(evaluation: Evaluation) -> str:
