@@ -11,8 +11,9 @@ in parallel across workers; non-sequential curricula (Joint, EPOpt) have several
 no worker idles. When the curriculum may drop episodes (``selects_episodes``: EPOpt), training
 episodes are staged in the replay and committed or discarded as a whole when their round's training
 phase ends (the curriculum's ``select``); otherwise they write through as they are played. The
-agent performs its updates per training agent step (``RainbowAgent.step``), so every curriculum
-gets the same number of updates for the same budget.
+agent's updates fall due per training agent step (``RainbowAgent.step``), so every curriculum has
+the same update schedule for the same budget; updates due while the replay holds less than a batch
+are skipped, so EPOpt, whose first batch enters the replay only when that batch ends, does fewer.
 
 Checkpoints are taken between rounds: when one is due the trainer stops issuing rounds, lets the
 rounds in flight finish (training goes on meanwhile), and saves with nothing in flight, so a resumed
