@@ -21,7 +21,7 @@ from sonic_rgc.sweep.spec import (
     reconcile,
     write_plan,
 )
-from sonic_rgc.sweep.status import DiskState, disk_state, eval_jobs, run_root
+from sonic_rgc.sweep.status import DiskState, disk_state, eval_jobs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -160,8 +160,11 @@ def test_an_existing_sweep_continues_or_extends_but_never_changes(tmp_path: Path
             build_plan(config(tmp_path, seeds=[0, 1], curricula=["joint", "rgc"], total_steps=5)),
             sweep_dir,
         )
+    fewer = build_plan(config(tmp_path, seeds=[0], curricula=["joint", "rgc"]))
+    assert reconcile(saved, fewer, sweep_dir) is fewer, "runs that never started may be left out again"
+    saved.runs[-1].root(sweep_dir).mkdir(parents=True)
     with pytest.raises(ConfigError, match="sonic1-split1-rgc-s1"):
-        reconcile(saved, build_plan(config(tmp_path, seeds=[0], curricula=["joint", "rgc"])), sweep_dir)
+        reconcile(saved, fewer, sweep_dir)
     (sweep_dir / "sweep.json").write_text("{half")
     with pytest.raises(ConfigError, match="corrupt"):
         read_plan(sweep_dir)
@@ -174,7 +177,7 @@ def test_dry_run_writes_nothing_and_states_come_from_disk(tmp_path: Path, capsys
     printed = capsys.readouterr().out
     assert "sonic1-split1-joint-s0" in printed and "--run-dir" in printed and "new" in printed
     run = outcome.plan.runs[0]
-    root = run_root(outcome.sweep_dir, run)
+    root = run.root(outcome.sweep_dir)
     assert disk_state(outcome.sweep_dir, run, 0) is DiskState.NEW
     root.mkdir(parents=True)
     assert disk_state(outcome.sweep_dir, run, 0) is DiskState.EMPTY

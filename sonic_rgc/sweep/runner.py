@@ -19,7 +19,7 @@ from typing import IO
 
 import sonic_rgc
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan
-from sonic_rgc.sweep.status import DiskState, EvalJob, disk_state, eval_jobs, run_root
+from sonic_rgc.sweep.status import DiskState, EvalJob, disk_state, eval_jobs
 
 TAIL_LINES = 20
 """Lines of a failed run's log kept in status.json."""
@@ -103,7 +103,7 @@ class RunLog:
 
 def train_command(task: RunTask, state: DiskState) -> list[str]:
     """train.py arguments: --resume for an interrupted run, else a fresh run (forced over a husk)."""
-    root = run_root(task.sweep_dir, task.run)
+    root = task.run.root(task.sweep_dir)
     base = [sys.executable, "-m", "sonic_rgc.cli.train"]
     if state is DiskState.INTERRUPTED:
         return [*base, "--resume", str(root)]
@@ -122,7 +122,7 @@ def train_command(task: RunTask, state: DiskState) -> list[str]:
 
 def eval_command(task: RunTask, job: EvalJob) -> list[str]:
     """evaluate.py arguments for one evaluation job."""
-    source = job.checkpoint if job.checkpoint is not None else run_root(task.sweep_dir, task.run)
+    source = job.checkpoint if job.checkpoint is not None else task.run.root(task.sweep_dir)
     return [
         *(sys.executable, "-m", "sonic_rgc.cli.evaluate", str(source)),
         *("--levels", job.levels, "--episodes", str(task.plan.eval_episodes), "--out-dir", str(job.out_dir)),
@@ -149,7 +149,7 @@ def execute_run(task: RunTask) -> RunResult:
     failing subprocess: the result says what failed, with the end of its log."""
     started = time.monotonic()
     name, curve_points = task.run.name, task.plan.curve_points
-    root = run_root(task.sweep_dir, task.run)
+    root = task.run.root(task.sweep_dir)
     state = disk_state(task.sweep_dir, task.run, curve_points)
     if state is DiskState.DONE:
         return RunResult(name, "done", 0.0, skipped=True)

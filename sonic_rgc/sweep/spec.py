@@ -52,8 +52,9 @@ class SweepConfig:
     Values of --train-args and --eval-args begin with "--", so join them to the flag with "=" and
     quote them: --train-args="--preset cpu --backend synthetic". They are split like a shell line.
     Running the same command again continues the sweep (done runs are skipped, interrupted ones
-    resumed, failed ones retried); more splits, curricula or seeds extend it; other changes to an
-    existing sweep directory are refused (use a new one).
+    resumed, failed ones retried); more splits, curricula or seeds extend it, and runs that never
+    started may be left out again; other changes to an existing sweep directory are refused (use a
+    new one).
     """
 
     out_dir: Annotated[Path, tyro.conf.Positional]
@@ -195,6 +196,10 @@ class RunSpec:
     options: dict[str, Any]
     label: str
     seed: int
+
+    def root(self, sweep_dir: Path) -> Path:
+        """The run's directory in ``sweep_dir``: ``runs/<name>``."""
+        return Path(sweep_dir) / "runs" / self.name
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -345,15 +350,19 @@ def read_plan(sweep_dir: Path) -> SweepPlan | None:
 def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> SweepPlan:
     """The plan to run in ``sweep_dir``: ``plan`` when it continues or extends ``saved``, else an error.
 
-    Same settings and every saved run still in the plan (unchanged): continue, adding any new runs
-    (more seeds, splits or curricula). Anything else would mix incomparable runs, so it is refused.
+    Same settings and every saved run that has started still in the plan (unchanged): continue,
+    adding any new runs (more seeds, splits or curricula) and forgetting saved runs that never made a
+    run directory (an extension stopped at once). Anything else would mix incomparable runs, so it is
+    refused.
     """
     if saved is None:
         return plan
     old, new = saved.to_dict(), plan.to_dict()
     changed = [key for key in PLAN_SETTINGS if old[key] != new[key]]
     new_runs = {run.name: run for run in plan.runs}
-    dropped = [run.name for run in saved.runs if new_runs.get(run.name) != run]
+    dropped = [
+        run.name for run in saved.runs if new_runs.get(run.name) != run and run.root(sweep_dir).exists()
+    ]
     if changed or dropped:
         what = f"settings {changed}" if changed else f"runs {dropped[:5]}{' ...' if len(dropped) > 5 else ''}"
         raise ConfigError(

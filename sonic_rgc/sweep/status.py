@@ -33,10 +33,6 @@ class DiskState(str, enum.Enum):
     DONE = "done"  # DONE and every evaluation result present
 
 
-def run_root(sweep_dir: Path, run: RunSpec) -> Path:
-    return Path(sweep_dir) / "runs" / run.name
-
-
 @dataclass(frozen=True)
 class EvalJob:
     """One evaluation of a run: a checkpoint (None = the run's final one) on a level set."""
@@ -62,7 +58,7 @@ def eval_jobs(root: Path, curve_points: int) -> list[EvalJob]:
 
 def disk_state(sweep_dir: Path, run: RunSpec, curve_points: int) -> DiskState:
     """Where ``run`` stands according to its files."""
-    root = run_root(sweep_dir, run)
+    root = run.root(sweep_dir)
     rundir = RunDir(root)
     if not root.exists():
         return DiskState.NEW
