@@ -80,7 +80,10 @@ def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = 
         ax.set_title(f"{level_set} levels")
         ax.set_xlabel("game / split")
     axes[0].set_ylabel("mean return relative to Joint (95% CI)")
-    axes[-1].legend(fontsize=8, loc="best")
+    handles, names = axes[-1].get_legend_handles_labels()
+    # below the panels: inside them the legend would hide the bars and error bars of tall ratios
+    columns = min(len(names), 3)
+    fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.03), ncol=columns, fontsize=8)
     fig.suptitle("Figure 2: performance normalised by Joint")
     return save_figure(fig, stem)
 
