@@ -23,3 +23,8 @@ class RomNotFoundError(SonicRgcError, FileNotFoundError):
 
 class CheckpointError(SonicRgcError):
     """A checkpoint is missing, corrupt or from another kind of run."""
+
+
+class EnvFault(SonicRgcError):
+    """An environment raised inside ``reset`` or ``step``: a bug or a broken game, not a crash that a
+    restart would cure, so the run stops with the level, the worker and the environment's message."""
