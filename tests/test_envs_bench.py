@@ -15,6 +15,7 @@ def test_bench_prints_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
         "bare emulator (cpu):",
         "full wrapper stack (wall):",
         "wrapper overhead (cpu):",
+        "without blind frames (cpu):",
         "1 subprocess worker(s):",
         "2 subprocess worker(s):",
         "speed-up of 2 workers over 1:",

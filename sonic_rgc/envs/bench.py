@@ -1,7 +1,8 @@
 """``scripts/bench.py envs``: emulator, wrapper stack and subprocess workers on the Airstriker test game.
 
 Reports bare emulator frames/s, the same through the full contest stack (agent steps/s x frames per
-step) and its overhead per frame, and agent steps/s of N subprocess workers. Each in-process figure
+step) and its overhead per frame, the stack without blind frames (every frame's screen fetched, as
+before they existed) for comparison, and agent steps/s of N subprocess workers. Each in-process figure
 is the best of ``--repeats`` interleaved runs, so that load from other processes biases both alike,
 and is given per wall-clock second and per CPU second of this process: on a machine shared with
 other work the CPU-time figures are the fair measure of the wrappers' cost.
@@ -21,6 +22,7 @@ from sonic_rgc.envs import EnvOptions, make_env
 from sonic_rgc.envs.retro import make_retro_env
 from sonic_rgc.envs.testing import build_test_integration
 from sonic_rgc.envs.vector import EnvWorkers
+from sonic_rgc.envs.wrappers import StochasticFrameSkip
 from sonic_rgc.levels import Level
 
 
@@ -51,10 +53,17 @@ def _bare_frames_per_s(level: Level, frames: int) -> tuple[float, float]:
         env.close()
 
 
-def _stack_frames_per_s(level: Level, steps: int, options: EnvOptions) -> tuple[float, float]:
-    """Emulated frames/s through ``make_env``'s full stack (agent steps/s x frames per step)."""
+def _stack_frames_per_s(
+    level: Level, steps: int, options: EnvOptions, *, blind_frames: bool = True
+) -> tuple[float, float]:
+    """Emulated frames/s through ``make_env``'s full stack (agent steps/s x frames per step);
+    ``blind_frames=False`` measures the reference path that fetches every frame's screen."""
     env = make_env(level, backend="retro", seed=0, options=options)
     try:
+        frame_skip = env
+        while not isinstance(frame_skip, StochasticFrameSkip):
+            frame_skip = frame_skip.env
+        frame_skip.blind_frames = blind_frames
         env.reset()
         clock = _Clock()
         for step in range(steps):
@@ -92,19 +101,26 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as folder:
         integration = build_test_integration(folder)
         level = integration.levels[0]
-        bare, stack = [], []
+        bare, stack, every_frame = [], [], []
+        steps = args.frames // options.frames_per_step
         for _ in range(args.repeats):
             bare.append(_bare_frames_per_s(level, args.frames))
-            stack.append(_stack_frames_per_s(level, args.frames // options.frames_per_step, options))
+            stack.append(_stack_frames_per_s(level, steps, options))
+            every_frame.append(_stack_frames_per_s(level, steps, options, blind_frames=False))
         skip = options.frames_per_step
         print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
         for clock, column in (("wall", 0), ("cpu", 1)):
             best_bare, best_stack = max(r[column] for r in bare), max(r[column] for r in stack)
+            best_every = max(r[column] for r in every_frame)
             overhead = 100 * (best_bare / best_stack - 1)
             print(f"bare emulator ({clock}):      {best_bare:7.0f} frames/s")
-            steps = best_stack / skip
-            print(f"full wrapper stack ({clock}): {best_stack:7.0f} frames/s = {steps:.0f} steps/s x {skip}")
+            rate = best_stack / skip
+            print(f"full wrapper stack ({clock}): {best_stack:7.0f} frames/s = {rate:.0f} steps/s x {skip}")
             print(f"wrapper overhead ({clock}):   {overhead:7.1f} % per frame (target < 10 %)")
+            print(
+                f"  without blind frames ({clock}): {best_every:7.0f} frames/s, "
+                f"{100 * (best_bare / best_every - 1):.1f} % per frame over the bare emulator"
+            )
         factory = integration.env_factory(options)
         rates = {
             n: _workers_steps_per_s(factory, integration.levels, n, args.worker_rounds) for n in args.workers

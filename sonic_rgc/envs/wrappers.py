@@ -52,6 +52,19 @@ class SonicDiscretizer(gym.ActionWrapper):
     def action(self, action: int) -> np.ndarray:
         return self._button_arrays[int(action)].copy()
 
+    @property
+    def can_step_blind(self) -> bool:
+        """Whether the raw env below offers blind frames (see :class:`StochasticFrameSkip`)."""
+        return bool(getattr(self.env, "can_step_blind", False))
+
+    def step_blind(self, action: int) -> tuple[float, bool, bool]:
+        """The raw env's ``step_blind`` with the action mapped to its button array."""
+        return self.env.step_blind(self._button_arrays[int(action)])
+
+    def observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """The raw env's observation and ``info`` of its last blind frame."""
+        return self.env.observe()
+
 
 class StochasticFrameSkip(gym.Wrapper):
     """Each agent step emulates ``n`` frames, sums their rewards and returns the last frame.
@@ -60,12 +73,27 @@ class StochasticFrameSkip(gym.Wrapper):
     agent action is held for that frame; from the second frame on the new action applies. The first
     action after reset applies at once. Stops early when the episode ends. The stickiness RNG is
     seeded by the constructor and re-seeded by ``reset(seed=...)``.
+
+    Blind frames: when the env below offers them (``can_step_blind``, ``step_blind`` and
+    ``observe``; the stable-retro backend does), each frame is emulated without fetching its screen
+    and ``info``, and only the frame the agent sees (the last, or the one that ends the episode) is
+    observed. Observations, rewards, ``info`` and done flags are the same as with ``blind_frames=False``,
+    which steps every frame through ``step`` (the reference the bit-identity test compares against).
     """
 
-    def __init__(self, env: gym.Env, n: int = 4, stickprob: float = 0.25, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        n: int = 4,
+        stickprob: float = 0.25,
+        seed: int | None = None,
+        *,
+        blind_frames: bool = True,
+    ) -> None:
         super().__init__(env)
         self.n = n
         self.stickprob = stickprob
+        self.blind_frames = blind_frames
         self._rng = np.random.default_rng(seed)
         self._current_action: Any = None
 
@@ -75,17 +103,33 @@ class StochasticFrameSkip(gym.Wrapper):
         self._current_action = None
         return self.env.reset(seed=seed, options=options)
 
+    def _frame_action(self, frame: int, action: Any) -> Any:
+        held = frame == 0 and self._current_action is not None and self._rng.random() < self.stickprob
+        if not held:
+            self._current_action = action
+        return self._current_action
+
     def step(self, action: Any):
+        if self.blind_frames and getattr(self.env, "can_step_blind", False):
+            return self._step_blind(action)
         total_reward = 0.0
         terminated = truncated = False
         for frame in range(self.n):
-            held = frame == 0 and self._current_action is not None and self._rng.random() < self.stickprob
-            if not held:
-                self._current_action = action
-            obs, reward, terminated, truncated, info = self.env.step(self._current_action)
+            obs, reward, terminated, truncated, info = self.env.step(self._frame_action(frame, action))
             total_reward += float(reward)
             if terminated or truncated:
                 break
+        return obs, total_reward, terminated, truncated, info
+
+    def _step_blind(self, action: Any):
+        total_reward = 0.0
+        terminated = truncated = False
+        for frame in range(self.n):
+            reward, terminated, truncated = self.env.step_blind(self._frame_action(frame, action))
+            total_reward += float(reward)
+            if terminated or truncated:
+                break
+        obs, info = self.env.observe()
         return obs, total_reward, terminated, truncated, info
 
 
