@@ -28,3 +28,13 @@ class CheckpointError(SonicRgcError):
 class EnvFault(SonicRgcError):
     """An environment raised inside ``reset`` or ``step``: a bug or a broken game, not a crash that a
     restart would cure, so the run stops with the level, the worker and the environment's message."""
+
+
+class PathError(SonicRgcError):
+    """A path the user gave cannot be read, created or used as asked (a file where a folder is expected,
+    a folder that cannot be created, undecodable bytes...); the message names the path and the problem."""
+
+
+class LockedError(SonicRgcError):
+    """A run or sweep directory is held by another live process (two writers would corrupt its files);
+    the message names the holder's PID."""

@@ -25,11 +25,11 @@ from rainbow.agent import RainbowAgent, resolve_device
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import EnvFactory
-from sonic_rgc.envs.retro import rom_available
+from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import CheckpointError, ConfigError, RomNotFoundError
 from sonic_rgc.levels import Level, Split, load_split
-from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
+from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
 from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
 from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
@@ -39,7 +39,8 @@ from sonic_rgc.train.rundir import (
     CURRICULUM_COLUMNS,
     EPISODE_COLUMNS,
     RunDir,
-    create_run_dir,
+    claim_run_dir,
+    open_run_dir,
     write_static_files,
 )
 
@@ -297,6 +298,7 @@ class Run:
     def execute(self) -> None:
         """Train to the budget, then write the final checkpoint and the DONE marker."""
         self._started = time.perf_counter()
+        logged_from, heat_from = self._last_log_step, self._last_heat_step
         self.open_outputs()
         factory = EnvFactory(backend=self.config.backend, options=self.config.env)
         try:
@@ -320,8 +322,13 @@ class Run:
                     ),
                 )
                 loop.run()
-            self._log_scalars(self.counters.train_steps)
-            self._log_heatmap(self.counters.train_steps)
+            step = self.counters.train_steps
+            # on_iteration may have logged this very step already; log the final values once (but do
+            # log them when a resume began at this step: TensorBoard's purge_step dropped them)
+            if self._last_log_step != step or step == logged_from:
+                self._log_scalars(step)
+            if self._last_heat_step != step or step == heat_from:
+                self._log_heatmap(step)
             self.save(final=True)
             self.run.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
         finally:
@@ -340,51 +347,58 @@ def train(
     config = config.validate()
     split = load_split(config.split)
     backend, reason = resolve_backend(config.backend, split)
+    missing = [game for game in split.games if backend == "retro" and not rom_available(game)]
+    if missing:  # checked before the run directory exists, so a retry needs no --force
+        raise RomNotFoundError(
+            f"--backend retro: the ROM of {', '.join(missing)} is not imported into stable-retro; if you "
+            f"own the game, import it with `{IMPORT_COMMAND}`, or train with --backend synthetic"
+        )
     resolved = resolve_config(config, backend)
     device = resolve_device(config.device)
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config)
-    run = create_run_dir(run_dir, force=force)
-    metadata = run_metadata(
-        backend=backend,
-        backend_requested=config.backend,
-        backend_reason=reason,
-        device=str(device),
-        torch_threads=torch.get_num_threads(),
-        cpu_count=os.cpu_count(),
-    )
-    write_static_files(run, resolved.to_dict(), _split_csv(split), metadata)
-    session = Run(resolved, run, split, quiet=quiet)
-    session.say(f"backend {backend} ({reason}); device {device}; run directory {run.root}")
-    session.execute()
+    with claim_run_dir(run_dir, force=force) as run:  # locked: one process per run directory
+        metadata = run_metadata(
+            backend=backend,
+            backend_requested=config.backend,
+            backend_reason=reason,
+            device=str(device),
+            torch_threads=torch.get_num_threads(),
+            cpu_count=os.cpu_count(),
+        )
+        write_static_files(run, resolved.to_dict(), _split_csv(split), metadata)
+        session = Run(resolved, run, split, quiet=quiet)
+        session.say(f"backend {backend} ({reason}); device {device}; run directory {run.root}")
+        session.execute()
     return run
 
 
 def resume(run_dir: Path, *, quiet: bool | None = None) -> RunDir:
     """Continue the run in ``run_dir`` from its newest checkpoint (or from the start if it has none)."""
-    run = RunDir(Path(run_dir))
-    config = TrainConfig.from_dict(run.read_config())
-    if run.is_done():
-        tqdm.write(
-            f"[train] {run.root} already finished ({config.total_steps} steps); nothing to do",
-            file=sys.stderr,
-        )
-        return run
-    split = load_split(run.split)
-    session = Run(config, run, split, quiet=quiet)
-    latest = run.latest_checkpoint()
-    if latest is None:
-        session.say(f"no checkpoint in {run.root} yet: starting the run over")
-        CsvRecord.truncate(run.episodes, 0)
-        CsvRecord.truncate(run.curriculum, 0)
-        shutil.rmtree(run.tensorboard, ignore_errors=True)
-    else:
-        checkpoint = load_checkpoint(latest)
-        if checkpoint.get("config") != config.to_dict():
-            raise CheckpointError(
-                f"checkpoint {latest} was written by a run with another configuration than {run.config}; "
-                "it does not belong to this run directory"
+    # locked (one process per run directory); leftovers of interrupted checkpoint writes are removed
+    with open_run_dir(Path(run_dir)) as run:
+        config = TrainConfig.from_dict(run.read_config())
+        if run.is_done():
+            tqdm.write(
+                f"[train] {run.root} already finished ({config.total_steps} steps); nothing to do",
+                file=sys.stderr,
             )
-        session.restore(checkpoint)
-        session.say(f"resuming from {latest.name} at step {session.counters.train_steps}")
-    session.execute()
+            return run
+        split = load_split(run.split)
+        session = Run(config, run, split, quiet=quiet)
+        found = load_resume_checkpoint(run)
+        if found is None:
+            session.say(f"no checkpoint in {run.root} yet: starting the run over")
+            CsvRecord.truncate(run.episodes, 0)
+            CsvRecord.truncate(run.curriculum, 0)
+            shutil.rmtree(run.tensorboard, ignore_errors=True)
+        else:
+            latest, checkpoint = found
+            if checkpoint.get("config") != config.to_dict():
+                raise CheckpointError(
+                    f"checkpoint {latest} was written by a run with another configuration than "
+                    f"{run.config}; it does not belong to this run directory"
+                )
+            session.restore(checkpoint)
+            session.say(f"resuming from {latest.name} at step {session.counters.train_steps}")
+        session.execute()
     return run
