@@ -17,6 +17,7 @@ import traceback
 import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from multiprocessing import shared_memory
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
@@ -53,12 +54,77 @@ def worker_seed(seed: int, index: int, generation: int, build: int) -> int:
     return int(np.random.SeedSequence([seed, index, generation, build]).generate_state(1)[0])
 
 
+TRANSPORTS = ("shm", "pipe")
+"""How step observations travel from a worker to the caller: ``shm`` writes them into an array
+shared with the caller (one per worker) and sends only the rest of the step through the pipe;
+``pipe`` pickles them through it (see ``scripts/bench.py transport`` for what each costs)."""
+
+
+class _SharedObs:
+    """The caller's end of one worker's shared observation array, sized from the worker's reset
+    observation. The caller creates and unlinks it, so a killed worker leaks nothing."""
+
+    def __init__(self, like: np.ndarray) -> None:
+        self._shm = shared_memory.SharedMemory(create=True, size=max(1, like.nbytes))
+        self._array: np.ndarray | None = np.ndarray(like.shape, like.dtype, buffer=self._shm.buf)
+        self.spec = (self._shm.name, like.shape, like.dtype.str)
+        """What the worker needs to attach: name, shape, dtype."""
+
+    def fits(self, obs: np.ndarray) -> bool:
+        return self._array is not None and obs.shape == self._array.shape and obs.dtype == self._array.dtype
+
+    def read(self) -> np.ndarray:
+        """A copy of the worker's last observation (the worker overwrites the array at its next step)."""
+        assert self._array is not None
+        return self._array.copy()
+
+    def release(self) -> None:
+        self._array = None
+        self._shm.close()
+        self._shm.unlink()
+
+
+class _WorkerObs:
+    """The worker's end of its shared observation array (absent until the caller sends ``attach``)."""
+
+    def __init__(self) -> None:
+        self._shm: shared_memory.SharedMemory | None = None
+        self._array: np.ndarray | None = None
+
+    def attach(self, spec: tuple[str, tuple[int, ...], str]) -> None:
+        """Map the caller's array; if that fails, observations keep travelling through the pipe."""
+        self.close()
+        name, shape, dtype = spec
+        try:
+            self._shm = shared_memory.SharedMemory(name=name)
+        except OSError:
+            return
+        self._array = np.ndarray(shape, np.dtype(dtype), buffer=self._shm.buf)
+
+    def put(self, obs: Any) -> Any:
+        """Write ``obs`` into the shared array and return None, or return ``obs`` for the pipe when
+        there is no array or it does not fit."""
+        array = self._array
+        fits = array is not None and isinstance(obs, np.ndarray) and obs.shape == array.shape
+        if not fits or obs.dtype != array.dtype:
+            return obs
+        array[...] = obs
+        return None
+
+    def close(self) -> None:
+        if self._shm is not None:
+            self._array = None
+            self._shm.close()
+            self._shm = None
+
+
 def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, generation: int) -> None:
     """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes."""
     cv2.setNumThreads(1)  # one worker per core: OpenCV's own thread pool would only oversubscribe
     env: gym.Env | None = None
     game: str | None = None
     builds = 0
+    shared_obs = _WorkerObs()
     try:
         while True:
             try:
@@ -67,6 +133,9 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
                 return
             if command == "close":
                 return
+            if command == "attach":  # no answer: the step that follows answers
+                shared_obs.attach(payload)
+                continue
             try:
                 if command == "reset":
                     level: Level = payload
@@ -84,12 +153,14 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
                 elif command == "step":
                     assert env is not None
                     obs, reward, terminated, truncated, info = env.step(payload)
+                    obs = shared_obs.put(obs)
                     conn.send(("ok", (obs, float(reward), bool(terminated), bool(truncated), info)))
             except Exception as error:
                 conn.send(("error", _portable(error)))
     except (BrokenPipeError, KeyboardInterrupt):
         return
     finally:
+        shared_obs.close()
         if env is not None:
             env.close()
 
@@ -123,11 +194,17 @@ class EnvWorkers:
         *,
         start_method: str = "forkserver",
         timeout_s: float = 120.0,
+        transport: str = "shm",
     ) -> None:
         if num_envs < 1:
             raise SonicRgcError(f"num_envs must be >= 1, got {num_envs}")
         if start_method not in ("forkserver", "spawn"):
             raise SonicRgcError(f"start_method must be forkserver or spawn, got {start_method!r}")
+        if transport not in TRANSPORTS:
+            raise SonicRgcError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+        self.transport = transport
+        self._shared: list[_SharedObs | None] = [None] * num_envs
+        self._attached = [False] * num_envs
         self._ctx = mp.get_context(start_method)
         self._factory = env_factory
         self._seed = seed
@@ -165,6 +242,7 @@ class EnvWorkers:
         self._procs[index] = proc
         self._conns[index] = parent
         self._needs_reset[index] = True
+        self._attached[index] = False
 
     def _restart(self, index: int) -> None:
         self._kill(index)
@@ -242,6 +320,7 @@ class EnvWorkers:
                 result[index] = payload
                 self._levels[index] = assignments[index]
                 self._last_obs[index] = payload
+                self._share(index, payload)
                 self._needs_reset[index] = False
             for index in retry:
                 self._restart(index)
@@ -271,8 +350,28 @@ class EnvWorkers:
         waiting = [i for i in indices if self._needs_reset[i]]
         if waiting:
             raise RuntimeError(f"env workers {waiting} must be reset before stepping (their episode ended)")
+        for index in indices:
+            self._attach(index)
         died = [i for i in indices if not self._send(i, ("step", int(actions[i])))]
         self._in_flight = (indices, died)
+
+    def _share(self, index: int, obs: np.ndarray) -> None:
+        """Give worker ``index`` a shared array that fits ``obs`` (a new one if the shape changed)."""
+        if self.transport != "shm" or not isinstance(obs, np.ndarray):
+            return
+        shared = self._shared[index]
+        if shared is not None and shared.fits(obs):
+            return
+        if shared is not None:
+            shared.release()
+        self._shared[index] = _SharedObs(obs)
+        self._attached[index] = False
+
+    def _attach(self, index: int) -> None:
+        """Tell a worker that has not mapped its shared array yet to map it (before its step)."""
+        shared = self._shared[index]
+        if shared is not None and not self._attached[index]:
+            self._attached[index] = self._send(index, ("attach", shared.spec))
 
     def step_wait(self) -> dict[int, StepResult]:
         """The results of the last :meth:`step_async`, by worker index."""
@@ -292,6 +391,8 @@ class EnvWorkers:
                 results[index] = StepResult(self._last_obs[index], 0.0, False, True, info, failed=True)
                 continue
             obs, reward, terminated, truncated, info = answer[1]
+            if obs is None:  # written into the shared array
+                obs = self._shared[index].read()
             self._last_obs[index] = obs
             self._needs_reset[index] = terminated or truncated
             results[index] = StepResult(obs, reward, terminated, truncated, info)
@@ -321,6 +422,10 @@ class EnvWorkers:
             if proc is not None:
                 proc.join(timeout=5)
             self._kill(index)
+        for index, shared in enumerate(self._shared):
+            if shared is not None:
+                shared.release()
+                self._shared[index] = None
 
     def __enter__(self) -> EnvWorkers:
         return self
