@@ -17,6 +17,12 @@ The trainer and a curriculum talk in *rounds*:
 3. ``curriculum.observe(RoundOutcome(...))`` hands back every episode's return and the agent steps
    spent on training and on evaluation; the curriculum updates itself (bandit weights, counters).
 
+A curriculum that learns from the agent's own errors (PLR) names, in ``episode_score``, the kind of
+per-episode score it needs (one of :data:`EPISODE_SCORES`). The curriculum package never sees a
+network, so the trainer computes that score for every training episode when the episode ends (with
+the current networks, batched, without gradients) and hands the scores back in
+``RoundOutcome.train_scores``, aligned with ``train_returns``.
+
 ``sequential`` says whether step 3 of round t must happen before step 1 of round t + 1 (RgC: the next
 choice depends on the last payoff) or whether the trainer may prefetch rounds and overlap them across
 workers (Joint, EPOpt: their choices do not depend on outcomes).
@@ -50,6 +56,15 @@ Choice = tuple[int, ...]
 
 STATE_VERSION = 1
 """Version of the curricula's ``state_dict`` layout; a checkpoint of another version is refused."""
+
+EPISODE_SCORES: tuple[str, ...] = ("kl", "td_abs")
+"""The per-episode learning-potential scores a curriculum may ask the trainer for (``episode_score``),
+each the mean over the episode's transitions, computed with the current networks when it ends:
+
+- ``"kl"``: the KL divergence of the projected n-step target distribution against the predicted
+  distribution of the action taken, i.e. the Rainbow learn step's own per-transition priority;
+- ``"td_abs"``: the absolute n-step TD error of the expected Q value of the action taken.
+"""
 
 
 class TaskSpace:
@@ -119,6 +134,28 @@ class TaskSpace:
         except KeyError as exc:
             raise ValueError(f"task {dict(task)!r} has a value outside the task space: {exc}") from None
 
+    def choice_at(self, flat: int) -> Choice:
+        """The choice at position ``flat`` of all tasks in row-major order (the last variable fastest),
+        so a curriculum can treat every task as one arm (PLR, TSCL) over ``range(num_tasks)``."""
+        flat = int(flat)
+        if not 0 <= flat < self.num_tasks:
+            raise ValueError(f"task number {flat} is outside 0..{self.num_tasks - 1}")
+        return tuple(int(i) for i in np.unravel_index(flat, self.sizes))
+
+    def flat_index(self, choice: Sequence[int]) -> int:
+        """The position of ``choice`` among all tasks: the inverse of :meth:`choice_at`."""
+        return int(np.ravel_multi_index(self._check_choice(choice), self.sizes))
+
+    def marginals(self, joint: np.ndarray) -> dict[str, np.ndarray]:
+        """Each variable's marginal distribution of a distribution over all tasks (flat order, as
+        :meth:`choice_at`): what ``Curriculum.probabilities`` reports for a per-task curriculum."""
+        joint = np.asarray(joint, dtype=np.float64)
+        if joint.shape != (self.num_tasks,):
+            raise ValueError(f"expected {self.num_tasks} task probabilities, got shape {joint.shape}")
+        table = joint.reshape(self.sizes)
+        axes = range(len(self._names))
+        return {name: table.sum(axis=tuple(a for a in axes if a != k)) for k, name in enumerate(self._names)}
+
     def uniform_choice(self, rng: np.random.Generator) -> Choice:
         """A setting drawn uniformly over all tasks (each variable's index independently uniform)."""
         return tuple(int(rng.integers(n)) for n in self.sizes)
@@ -171,7 +208,9 @@ class Round:
     """Greedy evaluation episodes to run after training; their transitions never enter the replay."""
     phase: str = ""
     """What kind of round this is, for logs and for the curriculum's own ``select``: ``"uniform"``
-    (Joint), ``"warmup"`` / ``"adversarial"`` (EPOpt), ``"bandit"`` (RgC)."""
+    (Joint), ``"warmup"`` / ``"adversarial"`` (EPOpt), ``"bandit"`` (RgC), ``"explore"`` / ``"replay"``
+    (PLR: an unseen level, or a seen one drawn by score and staleness), ``"warmup"`` / ``"teacher"``
+    (TSCL: a level with too few returns for a learning-progress estimate, or the teacher's choice)."""
 
     def __post_init__(self) -> None:
         if not self.train_tasks:
@@ -194,12 +233,20 @@ class RoundOutcome:
     """Agent steps spent on the training episodes."""
     eval_steps: int = 0
     """Agent steps spent on the evaluation episodes (RgC's extra cost, counted apart)."""
+    train_scores: tuple[float, ...] = ()
+    """One learning-potential score per training episode, aligned with ``train_returns``, of the kind
+    the curriculum's ``episode_score`` names; empty when the curriculum asks for none."""
 
     def __post_init__(self) -> None:
-        for field in ("train_returns", "pre_eval_returns", "post_eval_returns"):
-            returns = getattr(self, field)
-            if not all(isinstance(r, (int, float, np.number)) and math.isfinite(r) for r in returns):
-                raise ValueError(f"round {self.round_id}: {field} must be finite numbers, got {returns!r}")
+        for field in ("train_returns", "pre_eval_returns", "post_eval_returns", "train_scores"):
+            values = getattr(self, field)
+            if not all(isinstance(r, (int, float, np.number)) and math.isfinite(r) for r in values):
+                raise ValueError(f"round {self.round_id}: {field} must be finite numbers, got {values!r}")
+        if self.train_scores and len(self.train_scores) != len(self.train_returns):
+            raise ValueError(
+                f"round {self.round_id}: {len(self.train_scores)} train_scores for "
+                f"{len(self.train_returns)} train_returns; give one score per training episode (or none)"
+            )
         for field in ("train_steps", "eval_steps"):
             steps = getattr(self, field)
             if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
@@ -271,6 +318,12 @@ class Curriculum(ABC):
         self._next_round_id += 1
         return round_
 
+    @property
+    def episode_score(self) -> str | None:
+        """The per-episode score the trainer must compute for this curriculum (one of
+        :data:`EPISODE_SCORES`) and pass in ``RoundOutcome.train_scores``; None: no score needed."""
+        return None
+
     def select(self, round: Round, train_returns: Sequence[float]) -> list[bool]:
         """Which of the round's training episodes enter the replay (all, unless a curriculum filters)."""
         self._check_returns(round, train_returns)
@@ -284,6 +337,14 @@ class Curriculum(ABC):
             raise ValueError(
                 f"outcome of round {outcome.round_id}, but only rounds 0 to {self._next_round_id - 1} "
                 "were issued"
+            )
+        score = self.episode_score
+        if score is not None and outcome.train_returns and not outcome.train_scores:
+            raise ValueError(
+                f"round {outcome.round_id}: the {self.name} curriculum learns from a {score!r} score per "
+                "training episode, and this outcome has none: the trainer must supply "
+                f"RoundOutcome.train_scores (one {score!r} score per training episode, see "
+                "Curriculum.episode_score)"
             )
         self._learn(outcome)
         self._rounds_observed += 1
