@@ -21,7 +21,7 @@ SPACE = TaskSpace({"level": ["a", "b", "c"]})
 
 
 def test_names_map_to_options_and_classes():
-    assert sorted(CURRICULA) == ["epopt", "joint", "rgc"]
+    assert sorted(CURRICULA) == ["epopt", "joint", "plr", "rgc", "tscl"]
     for name, (options_type, curriculum_type) in CURRICULA.items():
         curriculum = make_curriculum(name, SPACE, seed=1)
         assert isinstance(curriculum, curriculum_type) and curriculum.name == name
@@ -38,8 +38,8 @@ def test_options_from_a_dict_or_a_dataclass():
 
 
 def test_unknown_name_lists_the_valid_ones():
-    with pytest.raises(ConfigError, match=r"'plr'.*\['epopt', 'joint', 'rgc'\]"):
-        make_curriculum("plr", SPACE, 0)
+    with pytest.raises(ConfigError, match=r"'alp'.*\['epopt', 'joint', 'plr', 'rgc', 'tscl'\]"):
+        make_curriculum("alp", SPACE, 0)
 
 
 def test_unknown_or_mistyped_options_are_refused():

@@ -1,4 +1,4 @@
-"""The curricula by name, so a CLI can say ``--curriculum joint|epopt|rgc`` with that one's options."""
+"""The curricula by name, so a CLI can say ``--curriculum joint|epopt|rgc|plr|tscl`` with its options."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from typing import Any, NamedTuple
 from sonic_rgc.curricula.base import Curriculum, TaskSpace
 from sonic_rgc.curricula.epopt import EPOpt, EPOptOptions
 from sonic_rgc.curricula.joint import JointOptions, JointSampling
+from sonic_rgc.curricula.plr import PLROptions, PrioritizedLevelReplay
 from sonic_rgc.curricula.rgc import RewardGuidedCurriculum, RgCOptions
+from sonic_rgc.curricula.tscl import TeacherStudentCurriculum, TSCLOptions
 from sonic_rgc.errors import ConfigError
 
 
@@ -24,6 +26,8 @@ CURRICULA: dict[str, CurriculumEntry] = {
     "joint": CurriculumEntry(JointOptions, JointSampling),
     "epopt": CurriculumEntry(EPOptOptions, EPOpt),
     "rgc": CurriculumEntry(RgCOptions, RewardGuidedCurriculum),
+    "plr": CurriculumEntry(PLROptions, PrioritizedLevelReplay),
+    "tscl": CurriculumEntry(TSCLOptions, TeacherStudentCurriculum),
 }
 """Name -> (options dataclass, curriculum class)."""
 
