@@ -152,16 +152,41 @@ def list_level_files() -> list[str]:
     return sorted(path.stem for path in SPLITS_DIR.glob("*.csv"))
 
 
+def _csv_lines(path: Path) -> list[tuple[int, list[str]]]:
+    """(line number, stripped cells) of the non-empty, non-comment rows of ``path``.
+
+    A file that cannot be read or is not UTF-8 text (a binary file given by mistake) is a LevelError
+    naming it, not a traceback from the csv module.
+    """
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            lines = list(enumerate(csv.reader(handle), start=1))
+    except UnicodeDecodeError as exc:
+        raise LevelError(
+            f"{path} is not a text CSV file (byte {exc.start} is not UTF-8); a split file is a CSV "
+            "with the header game,state,set"
+        ) from None
+    except csv.Error as exc:
+        raise LevelError(f"{path} is not a readable CSV file ({exc}); a split file is a text CSV") from None
+    except OSError as exc:
+        raise LevelError(f"cannot read split file {path}: {exc.strerror or exc}") from None
+    return [(n, [cell.strip() for cell in row]) for n, row in lines if row and not row[0].startswith("#")]
+
+
 def _read_header(path: Path) -> list[str]:
-    with path.open(newline="") as handle:
-        first = next(csv.reader(handle), [])
-    return [column.strip() for column in first]
+    content = _csv_lines(path)
+    return content[0][1] if content else []
 
 
 def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
     text = os.fspath(name_or_path)
     looks_like_path = text.endswith(".csv") or os.sep in text or (os.altsep and os.altsep in text)
     path = Path(text) if looks_like_path else SPLITS_DIR / f"{text}.csv"
+    if path.is_dir():
+        raise LevelError(
+            f"{path} is a folder, not a split file; give a CSV file (game,state,set) or a split name "
+            f"from {SPLITS_DIR}: {', '.join(list_splits()) or '(none)'}"
+        )
     if not path.is_file():
         raise LevelError(
             f"no split file {text!r} (looked for {path}); available in {SPLITS_DIR}: "
@@ -174,9 +199,7 @@ def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, Level, s
     """Rows of ``path`` as (line number, level, set); validates format, levels and duplicates."""
     rows: list[tuple[int, Level, str]] = []
     seen: dict[Level, tuple[int, str]] = {}
-    with path.open(newline="") as handle:
-        lines = list(enumerate(csv.reader(handle), start=1))
-    content = [(n, [cell.strip() for cell in row]) for n, row in lines if row and not row[0].startswith("#")]
+    content = _csv_lines(path)
     if not content or tuple(content[0][1]) != columns:
         line, got = (content[0][0], ",".join(content[0][1])) if content else (1, "an empty file")
         raise LevelError(f"{path}:{line}: expected the header {','.join(columns)}, got {got}")
@@ -208,7 +231,19 @@ def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, Level, s
 def load_split(name_or_path: str | os.PathLike[str]) -> Split:
     """Load and validate a split: a bare name (``sonic1-split1``) from ``splits/``, or a CSV path."""
     path = _resolve(name_or_path)
-    if "set" not in _read_header(path):
+    header = _read_header(path)
+    if not header:
+        raise LevelError(
+            f"{path} is empty (no header, no levels); a split file starts with the header "
+            "game,state,set and lists one level per line, e.g. "
+            "SonicTheHedgehog-Genesis,GreenHillZone.Act1,train"
+        )
+    if "set" not in header and header[:2] != ["game", "state"]:
+        raise LevelError(
+            f"{path}: expected the header game,state,set on its first line, got {','.join(header)[:80]!r}; "
+            "a split file is a text CSV of game,state,set rows"
+        )
+    if "set" not in header:
         raise LevelError(
             f"{path} lists levels without a set column (game,state); a split needs game,state,set "
             f"with set in train/test (load_levels reads plain level lists); "

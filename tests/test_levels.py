@@ -130,3 +130,26 @@ def test_split_without_training_levels(tmp_path: Path) -> None:
     assert "no training levels" in _split_error(
         tmp_path, f"game,state,set\n{SONIC1},GreenHillZone.Act1,test\n"
     )
+
+
+def test_files_that_are_no_split_say_what_they_are(tmp_path: Path) -> None:
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(bytes(range(256)) * 4)
+    nul = tmp_path / "nul.csv"
+    nul.write_bytes(b"game\x00state\x00set\n")
+    empty = tmp_path / "empty.csv"
+    empty.write_text("\n# only a comment\n")
+    bom = tmp_path / "bom.csv"  # what spreadsheet programs write: still a split
+    bom.write_text(
+        "\ufeffgame,state,set\nSonicTheHedgehog-Genesis,GreenHillZone.Act1,train\n", encoding="utf-8"
+    )
+    cases = [
+        (binary, r"binary\.csv is not a text CSV file \(byte 128 is not UTF-8\)"),
+        (nul, r"nul\.csv: expected the header game,state,set on its first line, got 'game\\x00state"),
+        (empty, r"empty\.csv is empty \(no header, no levels\); a split file starts with the header"),
+        (tmp_path, r"is a folder, not a split file; give a CSV file"),
+    ]
+    for path, message in cases:
+        with pytest.raises(LevelError, match=message):
+            load_split(path)
+    assert [str(level) for level in load_split(bom).train] == [f"{SONIC1}/GreenHillZone.Act1"]
