@@ -22,7 +22,7 @@ from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError
-from sonic_rgc.fsutil import atomic_open, atomic_write_json
+from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
 from sonic_rgc.levels import Level, load_split
 from sonic_rgc.train.checkpoint import load_checkpoint
 from sonic_rgc.train.config import POLICIES, TrainConfig
@@ -77,7 +77,9 @@ def resolve_checkpoint(source: Path) -> tuple[Path, RunDir | None]:
     if source.is_file():
         parent = source.parent.parent
         return source, RunDir(parent) if (parent / "config.json").exists() else None
-    raise CheckpointError(f"{source} is neither a run directory nor a checkpoint file")
+    raise CheckpointError(
+        f"{source} does not exist (give a run directory or a checkpoint file, RUN_DIR/checkpoints/*.pt)"
+    )
 
 
 def load_agent(checkpoint_path: Path, device: str = "auto") -> tuple[RainbowAgent, TrainConfig]:
@@ -103,6 +105,12 @@ def select_levels(selection: str | Sequence[str], split_source: Path | str) -> l
             chosen += [(lvl, "train") for lvl in split.train]
         if selection in ("test", "all"):
             chosen += [(lvl, "test") for lvl in split.test]
+        if not chosen:
+            raise ConfigError(
+                f"--levels {selection}: the run's split {split.name} ({split_source}) has no {selection} "
+                "levels (no row with set=test); evaluate --levels train, or name levels with "
+                "--levels GAME/STATE ..."
+            )
         return chosen
     names = [selection] if isinstance(selection, str) else list(selection)
     if not names:
@@ -255,6 +263,10 @@ def evaluate(
     if policy not in EVAL_POLICIES:
         raise ConfigError(f"--policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
     checkpoint, run = resolve_checkpoint(source)
+    if out_dir is None:
+        base = run.root if run is not None else checkpoint.parent
+        out_dir = base / "eval" / f"{checkpoint.stem}-{levels if isinstance(levels, str) else 'custom'}"
+    out_dir = ensure_dir(out_dir, "--out-dir")  # before the episodes are played, not after
     agent, config = load_agent(checkpoint, device)
     agent.seed_acting(seed)
     split_source = run.split if run is not None else config.split
@@ -268,11 +280,6 @@ def evaluate(
         agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video, policy=policy
     )
     summary = summarise(results)
-    if out_dir is None:
-        base = run.root if run is not None else checkpoint.parent
-        out_dir = base / "eval" / f"{checkpoint.stem}-{levels if isinstance(levels, str) else 'custom'}"
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     _write_csv(out_dir / "episodes.csv", results)
     _write_csv(out_dir / "levels.csv", summary)
     meta = {

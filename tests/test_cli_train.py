@@ -219,3 +219,112 @@ def test_existing_run_directory_is_not_overwritten_and_bad_checkpoints_are_refus
     torch.save({"state_dict": {"w": torch.zeros(2)}}, foreign)
     refused = run([*EVALUATE, str(foreign), "--episodes", "1"])
     assert refused.returncode == 2 and "not a sonic-rgc training checkpoint" in refused.stderr
+
+
+def bad_inputs(tmp_path: Path) -> dict[str, Path]:
+    """Things a user can point the commands at by mistake."""
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(bytes(range(256)) * 8)
+    a_file = tmp_path / "a-file"
+    a_file.write_text("not a folder")
+    binary_config = tmp_path / "binary-config-run"
+    (binary_config / "checkpoints").mkdir(parents=True)
+    (binary_config / "config.json").write_bytes(b"\x80\x81\xfe\xff" * 64)
+    run_dir = tmp_path / "run"  # enough of a run directory for evaluate to reach its --out-dir
+    (run_dir / "checkpoints").mkdir(parents=True)
+    (run_dir / "config.json").write_text("{}")
+    (run_dir / "metadata.json").write_text("{}")
+    (run_dir / "checkpoints" / "final.pt").write_bytes(b"never loaded")
+    foreign = tmp_path / "papers"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("precious")
+    link = tmp_path / "link-to-run"
+    link.symlink_to(run_dir)
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    (cwd / "notes.txt").write_text("precious")
+    return {
+        "binary": binary, "file": a_file, "binary_config": binary_config, "run": run_dir,
+        "foreign": foreign, "link": link, "cwd": cwd,
+    }  # fmt: skip
+
+
+TRAIN_MODULE = [sys.executable, "-m", "sonic_rgc.cli.train"]
+EVALUATE_MODULE = [sys.executable, "-m", "sonic_rgc.cli.evaluate"]
+QUICK = ["--backend", "synthetic", "--total-steps", "10", "--quiet"]
+
+BAD_INPUTS = {
+    "binary split": (TRAIN_MODULE, ["--split", "{binary}", *QUICK], "binary.csv is not a text CSV file"),
+    "run dir in /proc": (TRAIN_MODULE, ["--run-dir", "/proc/sonic-rgc-test", *QUICK], "cannot create run"),
+    "run dir in /sys": (TRAIN_MODULE, ["--run-dir", "/sys/sonic-rgc-test", *QUICK], "cannot create run"),
+    "run dir is a file": (TRAIN_MODULE, ["--run-dir", "{file}", *QUICK], "a-file exists and is not a folder"),
+    "run dir under a file": (
+        TRAIN_MODULE, ["--run-dir", "{file}/run", *QUICK], "cannot create run directory",
+    ),
+    "symlink run dir with --force": (
+        TRAIN_MODULE, ["--run-dir", "{link}", "--force", *QUICK], "is a symbolic link",
+    ),
+    "--resume a checkpoint file": (
+        TRAIN_MODULE, ["--resume", "{run}/checkpoints/final.pt"], "final.pt is a file, not a run directory",
+    ),
+    "--resume a binary config.json": (
+        TRAIN_MODULE, ["--resume", "{binary_config}"], "config.json is corrupt ('utf-8' codec can't decode",
+    ),
+    "--force on a folder with a foreign file": (
+        TRAIN_MODULE, ["--run-dir", "{foreign}", "--force", *QUICK], "it holds thesis.tex, which train.py",
+    ),
+    "--force on .": (TRAIN_MODULE, ["--run-dir", ".", "--force", *QUICK], "it is the current directory"),
+    "--force on the checkout": (
+        TRAIN_MODULE, ["--run-dir", str(REPO), "--force", *QUICK], "it is the checkout",
+    ),
+    "--backend retro without the ROM": (
+        TRAIN_MODULE, ["--run-dir", "{cwd}/retro", "--backend", "retro", "--quiet"], "is not imported",
+    ),
+    "evaluate a binary config.json": (EVALUATE_MODULE, ["{binary_config}"], "config.json is corrupt"),
+    "evaluate --out-dir under a file": (
+        EVALUATE_MODULE, ["{run}", "--out-dir", "{file}/eval"], "cannot create --out-dir",
+    ),
+    "evaluate --out-dir in /proc": (
+        EVALUATE_MODULE, ["{run}", "--out-dir", "/proc/sonic-rgc-test"], "cannot create --out-dir",
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_bad_paths_are_one_line_with_exit_status_2(tmp_path: Path, case: str) -> None:
+    inputs = bad_inputs(tmp_path)
+    command, args, expected = BAD_INPUTS[case]
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    result = subprocess.run(
+        [*command, *(arg.format(**inputs) for arg in args)],
+        capture_output=True, text=True, timeout=120, cwd=inputs["cwd"], env=ENV,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert result.stderr.startswith("error: ") and expected in result.stderr, result.stderr
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == before, "a refused command changed files"
+
+
+@pytest.mark.slow
+def test_an_uninterrupted_run_logs_its_last_scalars_once(tmp_path: Path) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_dir = tmp_path / "run"
+    result = run(
+        [
+            *TRAIN, "--split", "sonic1-split1", "--backend", "synthetic", "--curriculum", "joint",
+            "--num-envs", "1", "--env.time-limit-steps", "50", "--rainbow.hidden-size", "32",
+            "--total-steps", "200", "--log-interval-steps", "100", "--heatmap-interval-steps", "100",
+            "--run-dir", str(run_dir), "--quiet",
+        ]
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    events = EventAccumulator(str(run_dir / "tb"), size_guidance={"scalars": 0, "images": 0}).Reload()
+    periodic = [t for t in events.Tags()["scalars"] if t.split("/")[0] in ("perf", "steps", "curriculum_p")]
+    assert periodic
+    for tag in periodic:  # logged at steps 100 and 200, and not once more at 200 when the run ends
+        assert [e.step for e in events.Scalars(tag)] == [100, 200], tag
+    assert [e.step for e in events.Images("curriculum/heatmap")] == [200]
+    logged = [(r["step"], r["value"]) for r in rows(run_dir / "curriculum.csv")]
+    assert len(logged) == len(set(logged)) == 2 * 13
