@@ -95,3 +95,29 @@ def test_user_errors_exit_2_with_the_message(
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err, err
+
+
+def test_paths_that_cannot_be_written_or_read_are_one_line(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    write_sweep(sweep, [("toy-split", "joint", 0)])
+    write_run(sweep / "runs" / "toy-split-joint-s0", curriculum="joint", train={"A.Act1": 1, "A.Act2": 2})
+    (tmp_path / "a-file").write_text("not a folder")
+    binary = tmp_path / "binary-sweep"
+    binary.mkdir()
+    (binary / "sweep.json").write_bytes(bytes(range(128, 256)))
+    cases = [
+        (["figure2", str(sweep), "--out-dir", f"{tmp_path}/a-file/figs"], "cannot create --out-dir"),
+        (["figure2", str(sweep), "--out-dir", "/proc/sonic-rgc-test"], "cannot create --out-dir /proc/"),
+        (["figure2", str(binary)], "sweep.json is not valid JSON"),
+        (["figure6", str(sweep / "runs" / "toy-split-joint-s0"), "--out", f"{tmp_path}/a-file/f6"], "a-file"),
+    ]
+    for args, message in cases:
+        proc = (
+            run("-m", "sonic_rgc.cli.figures", *args, "--reps", "20")
+            if args[0] == "figure2"
+            else run("-m", "sonic_rgc.cli.figures", *args)
+        )
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert proc.stderr.startswith("error: ") and message in proc.stderr, proc.stderr
+    assert not (tmp_path / "a-file").is_dir()

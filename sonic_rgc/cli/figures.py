@@ -10,6 +10,7 @@ from typing import Annotated
 import tyro
 
 from sonic_rgc.cli import guarded
+from sonic_rgc.fsutil import ensure_dir
 from sonic_rgc.results import (
     DEFAULT_REPS,
     aggregate,
@@ -50,9 +51,10 @@ class Figure6Args:
 
 def run_figure2(args: Figure2Args) -> list[Path]:
     """Write the table and figures of a sweep; print the table and the runs whose results are missing."""
+    out_dir = args.out_dir if args.out_dir is not None else args.sweep_dir / "figures"
     results = load_sweep(args.sweep_dir)
     table = aggregate(results, reps=args.reps, seed=args.seed)
-    out_dir = args.out_dir if args.out_dir is not None else args.sweep_dir / "figures"
+    ensure_dir(out_dir, "--out-dir")  # one line, not a traceback from deep inside the first write
     written = [
         write_csv(table.rows, out_dir / "figure2.csv"),
         write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes),
@@ -80,6 +82,7 @@ def run_figure6(args: Figure6Args) -> list[Path]:
     stem = args.out if args.out is not None else args.run_dir / "figures" / "figure6"
     if stem.suffix in (".png", ".pdf"):
         stem = stem.with_suffix("")
+    ensure_dir(stem.parent, "the folder of --out")
     written = figure6(args.run_dir, stem)
     print("wrote: " + ", ".join(str(p) for p in written))
     return written

@@ -109,8 +109,8 @@ def _level_key(level: str) -> tuple[str, str]:
 def _read_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ResultsError(f"{path} is not valid JSON ({exc}); rewrite or remove it") from exc
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # binary bytes are not JSON either
+        raise ResultsError(f"{path} is not valid JSON ({exc}); rewrite or remove it") from None
 
 
 def _read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
