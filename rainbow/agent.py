@@ -84,8 +84,21 @@ class RainbowAgent:
             return nullcontext()
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
+    def _to_device(self, array: np.ndarray) -> torch.Tensor:
+        """``array`` (host memory: the replay stays on the host) as a tensor on the agent's device.
+
+        To a GPU it goes through page-locked (pinned) memory with a non-blocking copy: a copy from
+        ordinary pageable memory first waits for every kernel queued on the stream, which would
+        serialise the host's sampling with the update. torch's caching host allocator recycles the
+        pinned blocks only once their copies are done, so no staging buffer is overwritten in flight.
+        """
+        tensor = torch.from_numpy(array)
+        if self.device.type != "cuda":
+            return tensor
+        return tensor.pin_memory().to(self.device, non_blocking=True)
+
     def _tensor(self, frames: np.ndarray) -> torch.Tensor:
-        tensor = torch.from_numpy(frames).to(self.device, non_blocking=True)
+        tensor = self._to_device(frames)
         if self.config.channels_last:
             tensor = tensor.contiguous(memory_format=torch.channels_last)
         return tensor
@@ -141,10 +154,10 @@ class RainbowAgent:
         self.online.reset_noise(self.noise_generator)
         self.target.reset_noise(self.noise_generator)
         obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)
-        actions = torch.from_numpy(batch.actions).to(self.device)
-        returns = torch.from_numpy(batch.returns).to(self.device)
-        discounts = torch.from_numpy(batch.discounts).to(self.device)
-        weights = torch.from_numpy(batch.weights).to(self.device)
+        actions = self._to_device(batch.actions)
+        returns = self._to_device(batch.returns)
+        discounts = self._to_device(batch.discounts)
+        weights = self._to_device(batch.weights)
         rows = torch.arange(actions.shape[0], device=self.device)
         if self.config.distributional:
             losses, q_taken = self._distributional_losses(obs, next_obs, actions, returns, discounts, rows)

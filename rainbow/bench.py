@@ -4,7 +4,9 @@ Prints, for the contest network at batch 32: updates/s of the full learn step (n
 sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
 without noisy layers and without replay (kept below), the replay's sample + priority-update time and
 its share of the update, the achieved GFLOP/s against large fp32 and bf16 matrix products measured
-in the same run, the performance switches (channels_last, bf16 autocast) and the cpu preset's rate.
+in the same run, the performance switches (channels_last, bf16 autocast), torch.compile of the
+networks (``--compile-modes``; ``reduce-overhead`` replays them as CUDA graphs) and the cpu preset's
+rate. ``--device cuda`` runs it all on the GPU, the replay staying on the host as in training.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from torch import nn
 from torch.nn import functional as F
 from torch.utils.flop_counter import FlopCounterMode
 
-from rainbow.agent import RainbowAgent
+from rainbow.agent import RainbowAgent, resolve_device
 from rainbow.config import RainbowConfig, get_preset
 
 NUM_ACTIONS = 7
@@ -51,19 +53,19 @@ class PlainDuelingC51(nn.Module):
         return F.log_softmax(v + a - a.mean(1, keepdim=True), dim=-1)
 
 
-def plain_update_fn() -> Callable[[], float]:
+def plain_update_fn(device: str | torch.device = "cpu") -> Callable[[], float]:
     """One double-Q C51 update in plain eager PyTorch on a fixed random batch (no replay)."""
     torch.manual_seed(0)
-    online, target = PlainDuelingC51(), PlainDuelingC51()
+    online, target = PlainDuelingC51().to(device), PlainDuelingC51().to(device)
     target.load_state_dict(online.state_dict())
     optimizer = torch.optim.Adam(online.parameters(), lr=1e-4, eps=1.5e-4)
-    support = torch.linspace(-200, 200, 51)
+    support = torch.linspace(-200, 200, 51, device=device)
     delta = 400 / 50
-    obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8)
-    next_obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8)
-    actions = torch.randint(0, NUM_ACTIONS, (BATCH,))
-    returns, discounts = torch.randn(BATCH) * 10, torch.full((BATCH,), 0.99**3)
-    rows = torch.arange(BATCH)
+    obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8).to(device)
+    next_obs = torch.randint(0, 256, (BATCH, 4, 84, 84), dtype=torch.uint8).to(device)
+    actions = torch.randint(0, NUM_ACTIONS, (BATCH,)).to(device)
+    returns, discounts = (torch.randn(BATCH) * 10).to(device), torch.full((BATCH,), 0.99**3, device=device)
+    rows = torch.arange(BATCH, device=device)
 
     def update() -> float:
         log_p = online(obs)[rows, actions]
@@ -75,7 +77,7 @@ def plain_update_fn() -> Callable[[], float]:
             lo, hi = b.floor().long(), b.ceil().long()
             lo[(hi > 0) & (lo == hi)] -= 1
             hi[(lo < 50) & (lo == hi)] += 1
-            m = torch.zeros(BATCH * 51)
+            m = torch.zeros(BATCH * 51, device=device)
             offset = (rows * 51)[:, None]
             m.index_add_(0, (lo + offset).view(-1), (p_next * (hi.float() - b)).view(-1))
             m.index_add_(0, (hi + offset).view(-1), (p_next * (b - lo.float())).view(-1))
@@ -88,10 +90,12 @@ def plain_update_fn() -> Callable[[], float]:
     return update
 
 
-def filled_agent(config: RainbowConfig, transitions: int = 4_000, seed: int = 0) -> RainbowAgent:
+def filled_agent(
+    config: RainbowConfig, transitions: int = 4_000, seed: int = 0, device: str | torch.device = "cpu"
+) -> RainbowAgent:
     """An agent whose replay holds ``transitions`` random-frame transitions (episodes of 1,000)."""
     agent = RainbowAgent(
-        config.replace(replay_capacity=max(2 * transitions, 1_000)), NUM_ACTIONS, device="cpu"
+        config.replace(replay_capacity=max(2 * transitions, 1_000)), NUM_ACTIONS, device=device
     )
     rng = np.random.default_rng(seed)
     frames = rng.integers(0, 256, (64, 4, 84, 84), dtype=np.uint8)
@@ -130,10 +134,32 @@ def interleaved_seconds(fns: list[Callable[[], object]], iters: int, warmup: int
     return [float(np.median(t)) for t in times]
 
 
-def matmul_gflops(dtype: torch.dtype, size: int = 2048, iters: int = 5) -> float:
-    """Achieved GFLOP/s of a size x size matrix product in ``dtype``."""
-    a, b = torch.randn(size, size).to(dtype), torch.randn(size, size).to(dtype)
-    return 2 * size**3 / seconds_per_call(lambda: a @ b, iters) / 1e9
+def matmul_gflops(
+    dtype: torch.dtype, size: int = 2048, iters: int = 5, device: str | torch.device = "cpu"
+) -> float:
+    """Achieved GFLOP/s of a size x size matrix product in ``dtype`` (waiting for the GPU's result)."""
+    a, b = torch.randn(size, size).to(device, dtype), torch.randn(size, size).to(device, dtype)
+
+    def product() -> None:
+        a @ b
+        synchronize(device)
+
+    return 2 * size**3 / seconds_per_call(product, iters) / 1e9
+
+
+def synchronize(device: str | torch.device) -> None:
+    """Wait for the GPU's queued kernels (a no-op on the CPU), so that wall times cover the work."""
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def compiled_agent(config: RainbowConfig, mode: str, device: str | torch.device) -> RainbowAgent:
+    """A filled agent whose online and target networks are compiled in place with ``torch.compile``
+    (``mode``: ``default``, ``reduce-overhead`` (CUDA graphs), ``max-autotune``, ...)."""
+    agent = filled_agent(config, device=device)
+    for net in (agent.online, agent.target):
+        net.compile(mode=None if mode == "default" else mode)
+    return agent
 
 
 def flops_of(fn: Callable[[], object]) -> int:
@@ -148,16 +174,31 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bench.py rainbow", description=__doc__.splitlines()[0])
     parser.add_argument("--iters", type=int, default=20, help="timed calls per measurement (median)")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads(), help="torch threads")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or auto (CUDA when present)")
+    parser.add_argument(
+        "--compile-modes", nargs="*", default=None,
+        help="torch.compile modes to time against eager (default: default and reduce-overhead on "
+        "CUDA, none on the CPU, where inductor's C++ build takes minutes)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
+    device = resolve_device(args.device)
+    compile_modes = args.compile_modes
+    if compile_modes is None:
+        compile_modes = ["default", "reduce-overhead"] if device.type == "cuda" else []
     contest = get_preset("contest")
-    print(f"torch {torch.__version__}, {args.threads} threads, batch {BATCH}, median of {args.iters} calls")
+    where = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
+    print(
+        f"torch {torch.__version__} on {where}, {args.threads} threads, batch {BATCH}, "
+        f"median of {args.iters} calls"
+    )
 
-    fp32_peak, bf16_peak = matmul_gflops(torch.float32), matmul_gflops(torch.bfloat16)
+    fp32_peak = matmul_gflops(torch.float32, device=device)
+    bf16_peak = matmul_gflops(torch.bfloat16, device=device)
     print(f"matmul 2048^3: fp32 {fp32_peak:.0f} GFLOP/s, bf16 {bf16_peak:.0f} GFLOP/s")
 
-    plain = plain_update_fn()
-    agent = filled_agent(contest)
+    plain = plain_update_fn(device)
+    agent = filled_agent(contest, device=device)
     plain_s, learn_s = interleaved_seconds([plain, agent.learn], args.iters)
     plain_flops, learn_flops = flops_of(plain), flops_of(agent.learn)
     print(
@@ -190,7 +231,9 @@ def main(argv: list[str] | None = None) -> None:
         "bf16 autocast": {"amp_bf16": True},
         "both": {"channels_last": True, "amp_bf16": True},
     }
-    variants = [filled_agent(contest.replace(**changes)).learn for changes in switches.values()]
+    variants = [
+        filled_agent(contest.replace(**changes), device=device).learn for changes in switches.values()
+    ]
     timings = interleaved_seconds([agent.learn, *variants], args.iters)
     for name, variant_s in zip(switches, timings[1:], strict=True):
         print(
@@ -198,7 +241,22 @@ def main(argv: list[str] | None = None) -> None:
             f"{timings[0] / variant_s:.2f}x the default fp32 learn step timed alongside"
         )
 
-    cpu_agent = filled_agent(get_preset("cpu"))
+    for mode in compile_modes:
+        try:
+            compiled = compiled_agent(contest, mode, device)
+            start = time.perf_counter()
+            compiled.learn()
+            first_s = time.perf_counter() - start
+            eager_s, compiled_s = interleaved_seconds([agent.learn, compiled.learn], args.iters, warmup=3)
+        except Exception as error:  # a backend that cannot compile here is a finding, not a crash
+            print(f"  torch.compile {mode:<15} failed: {type(error).__name__}: {str(error).splitlines()[0]}")
+            continue
+        print(
+            f"  torch.compile {mode:<15} {1 / compiled_s:6.1f} updates/s ({compiled_s * 1e3:.1f} ms), "
+            f"{eager_s / compiled_s:.2f}x eager timed alongside; first call (compiling) {first_s:.1f} s"
+        )
+
+    cpu_agent = filled_agent(get_preset("cpu"), device=device)
     cpu_s = seconds_per_call(cpu_agent.learn, args.iters)
     cpu_flops = flops_of(cpu_agent.learn)
     per_step = cpu_s / get_preset("cpu").update_period_steps

@@ -1,4 +1,4 @@
-"""Benchmarks: ``python scripts/bench.py {rainbow,envs,transport,synthetic,train} [options]``."""
+"""Benchmarks: ``python scripts/bench.py {rainbow,envs,transport,synthetic,train,gpu} [options]``."""
 
 from sonic_rgc.cli.bench import main
 

@@ -17,6 +17,7 @@ SUITES = {
     "transport": ("sonic_rgc.envs.transport_bench", "worker-to-learner observations: pipes vs shared memory"),
     "synthetic": ("sonic_rgc.envs.synthetic.bench", "synthetic platformer frames/s vs the emulator"),
     "train": ("sonic_rgc.train.bench", "end-to-end training steps/s vs the learner-bound rate"),
+    "gpu": ("sonic_rgc.cli.gpu_bench", "all of the above as one budgeted run for a GPU machine"),
 }
 
 
