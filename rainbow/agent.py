@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from contextlib import nullcontext
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -33,8 +34,29 @@ def resolve_device(device: str | torch.device) -> torch.device:
     return resolved
 
 
+@dataclass(frozen=True)
+class LearnTerms:
+    """What one learn step's loss computation yields for a batch of B transitions."""
+
+    losses: torch.Tensor
+    """[B] per-transition loss (C51: cross-entropy of the projected target against the prediction;
+    scalar: Huber loss of the TD error), weighted by importance before the mean."""
+    priorities: torch.Tensor
+    """[B] the replay priority's base (C51: KL(target || prediction), as the contest's Rainbow;
+    scalar: |TD error|)."""
+    q_taken: torch.Tensor
+    """Mean expected Q of the actions taken (a scalar tensor)."""
+    extra: dict[str, float]
+    """Further diagnostics for the logs (C51: how much target mass sits on or beyond the edges)."""
+
+
 class RainbowAgent:
-    """Online and target networks, Adam, the replay, and the agent-step schedule of updates.
+    """Online and target networks, Adam, the replay, and the schedule of updates.
+
+    Schedule: learning starts when the replay first holds ``learning_starts_transitions``; from then
+    on one update falls due every ``update_period_steps`` training agent steps, and due updates that
+    the replay cannot serve yet (less than a batch) are owed, not dropped. So any two data rules that
+    reach the same replay size at about the same step make the same number of updates.
 
     Seeding: ``seed`` fixes network initialisation, the noise generator, epsilon-greedy draws and
     replay sampling, so the same seed on the same device gives the same actions and updates.
@@ -64,7 +86,7 @@ class RainbowAgent:
         for net in (self.online, self.target):
             net.to(self.device, memory_format=memory_format)
         self.target.requires_grad_(False)
-        # fused Adam: one kernel per step; on this CPU 6 ms instead of 32 ms (foreach) for the contest net.
+        # fused Adam: one kernel per parameter step instead of a loop of small ones (see rainbow/bench.py).
         self.optimizer = torch.optim.Adam(
             self.online.parameters(), lr=config.learning_rate, eps=config.adam_eps, fused=True
         )
@@ -75,8 +97,19 @@ class RainbowAgent:
         self.rng = np.random.default_rng(int(action_seed))
         self.replay = ReplayBuffer.from_config(config, self.obs_shape, seed=int(replay_seed))
         self.steps = 0
+        """Training agent steps seen (the schedule's clock)."""
         self.updates = 0
+        """Learn steps made."""
+        self.updates_owed = 0
+        """Updates that fell due while the replay could not serve a batch; made up when it can."""
+        self.learning_start_step: int | None = None
+        """``steps`` when learning started (the replay first held ``learning_starts_transitions``)."""
+        self.learning_start_replay_size: int | None = None
+        """Sampleable transitions in the replay when learning started."""
         self.act_calls = 0
+        """Training act() calls (the noise resampling period counts them)."""
+        self._noise_borrowed = False
+        """act_noisy left another generator's noise in the online network: resample before training."""
 
     # --- helpers -------------------------------------------------------------------------------
     def _autocast(self) -> torch.autocast | nullcontext:
@@ -118,27 +151,55 @@ class RainbowAgent:
         greedy: noisy layers use their mean weights and epsilon is 0 (evaluation). Otherwise, before
         learning starts and with ``random_warmup``, the actions are uniformly random.
         """
+        obs = self._check_batch(obs)
+        if not greedy and self.config.random_warmup and not self.learning_started:
+            return self.rng.integers(self.num_actions, size=len(obs)).astype(np.int64)
+        if not greedy:
+            due = self.act_calls % self.config.noise_resample_period_steps == 0
+            if self.config.noisy and (due or self._noise_borrowed):
+                self.online.reset_noise(self.noise_generator)
+                self._noise_borrowed = False
+            self.act_calls += 1
+        actions = self._argmax_q(obs, noisy=not greedy)
+        if not greedy and not self.config.noisy:
+            explore = self.rng.random(len(actions)) < self.epsilon()
+            actions[explore] = self.rng.integers(self.num_actions, size=int(explore.sum()))
+        return actions
+
+    def act_noisy(self, obs: np.ndarray, generator: torch.Generator) -> np.ndarray:
+        """Actions [N] under a fresh noise sample drawn from ``generator`` (one sample for the batch).
+
+        For evaluation episodes that must replay the same noise: an episode with its own generator,
+        seeded alike, acts alike on the same observations with the same weights. Neither the agent's
+        own generators nor its step counters are touched. Without noisy layers this is greedy.
+        """
+        obs = self._check_batch(obs)
+        if self.config.noisy:
+            self.online.reset_noise(generator)
+            self._noise_borrowed = True
+        return self._argmax_q(obs, noisy=self.config.noisy)
+
+    def noise_stream(self, seed: int) -> torch.Generator:
+        """A noise generator of its own for :meth:`act_noisy`, on the agent's device."""
+        generator = torch.Generator(device=self.device)
+        generator.manual_seed(int(seed))
+        return generator
+
+    def _check_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
         if obs.ndim != 4 or obs.shape[1:] != self.obs_shape or obs.dtype != np.uint8:
             raise RainbowError(
                 f"act expects uint8 observations of shape (N, {', '.join(map(str, self.obs_shape))}), "
                 f"got {obs.dtype} of shape {obs.shape}"
             )
-        if not greedy and self.config.random_warmup and self.steps < self.config.learning_starts_steps:
-            return self.rng.integers(self.num_actions, size=len(obs)).astype(np.int64)
-        if not greedy:
-            if self.config.noisy and self.act_calls % self.config.noise_resample_period_steps == 0:
-                self.online.reset_noise(self.noise_generator)
-            self.act_calls += 1
+        return obs
+
+    def _argmax_q(self, obs: np.ndarray, noisy: bool) -> np.ndarray:
         with torch.inference_mode(), self._autocast():
-            self.online.train(not greedy)
-            q = self.online.q_values(self._tensor(obs))
+            self.online.train(noisy)
+            q = self.online.q_values(self._tensor(obs))  # [N, A]
             self.online.train()
-        actions = q.argmax(dim=1).cpu().numpy().astype(np.int64)
-        if not greedy and not self.config.noisy:
-            explore = self.rng.random(len(actions)) < self.epsilon()
-            actions[explore] = self.rng.integers(self.num_actions, size=int(explore.sum()))
-        return actions
+        return q.argmax(dim=1).cpu().numpy().astype(np.int64)
 
     def seed_acting(self, seed: int) -> None:
         """Reseed the generators acting draws from (noise samples, epsilon and warm-up actions), so an
@@ -147,23 +208,27 @@ class RainbowAgent:
         self.rng = np.random.default_rng(int(seed))
 
     # --- learning ------------------------------------------------------------------------------
+    @property
+    def learning_started(self) -> bool:
+        """Whether the replay has reached ``learning_starts_transitions`` (updates fall due since)."""
+        return self.learning_start_step is not None
+
     def learn(self, batch: ReplayBatch | None = None) -> dict[str, float]:
         """One update on a replay sample (or on the given batch): loss, gradient step, priorities."""
         if batch is None:
             batch = self.replay.sample(self.config.batch_size, step=self.steps)
         self.online.reset_noise(self.noise_generator)
         self.target.reset_noise(self.noise_generator)
-        obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)
-        actions = self._to_device(batch.actions)
-        returns = self._to_device(batch.returns)
-        discounts = self._to_device(batch.discounts)
-        weights = self._to_device(batch.weights)
-        rows = torch.arange(actions.shape[0], device=self.device)
+        obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)  # [B, C, H, W] uint8
+        actions = self._to_device(batch.actions)  # [B] int64
+        returns = self._to_device(batch.returns)  # [B] n-step discounted reward sums
+        discounts = self._to_device(batch.discounts)  # [B] gamma**m, 0 at a terminal
+        weights = self._to_device(batch.weights)  # [B] importance weights
         if self.config.distributional:
-            losses, q_taken = self._distributional_losses(obs, next_obs, actions, returns, discounts, rows)
+            terms = self._distributional_terms(obs, next_obs, actions, returns, discounts)
         else:
-            losses, q_taken = self._scalar_losses(obs, next_obs, actions, returns, discounts, rows)
-        loss = (weights * losses).mean()
+            terms = self._scalar_terms(obs, next_obs, actions, returns, discounts)
+        loss = (weights * terms.losses).mean()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.max_grad_norm is not None:
@@ -171,58 +236,101 @@ class RainbowAgent:
         else:
             grad_norm = float(nn.utils.get_total_norm([p.grad for p in self.online.parameters()]))
         self.optimizer.step()
-        self.replay.update_priorities(batch.indices, losses.detach().cpu().numpy())
+        self.replay.update_priorities(batch.indices, terms.priorities.detach().cpu().numpy())
         self.updates += 1
-        return {"loss": float(loss.detach()), "q_taken": float(q_taken), "grad_norm": grad_norm}
+        return {
+            "loss": float(loss.detach()),
+            "q_taken": float(terms.q_taken),
+            "grad_norm": grad_norm,
+            **terms.extra,
+        }
 
-    def _next_actions(self, next_obs: torch.Tensor, target_out: torch.Tensor) -> torch.Tensor:
-        """Double Q: the online network picks the bootstrap action; otherwise the target network."""
-        values = self.online(next_obs) if self.config.double_q else target_out
+    def _bootstrap_actions(self, next_obs: torch.Tensor, target_next_q: torch.Tensor) -> torch.Tensor:
+        """[B] the action whose value the target bootstraps from: argmax of the online network's
+        expected Q at next_obs (double Q) or of the target network's own ``target_next_q`` [B, A]."""
+        if not self.config.double_q:
+            return target_next_q.argmax(dim=1)
+        online_next = self.online(next_obs)  # C51: [B, A, Z] log-probabilities; scalar: [B, A]
         if self.config.distributional:
-            values = (values.exp() * self.online.support).sum(-1)
-        return values.argmax(dim=1)
+            online_next = (online_next.exp() * self.online.support).sum(-1)  # [B, A] expected Q
+        return online_next.argmax(dim=1)
 
-    def _distributional_losses(self, obs, next_obs, actions, returns, discounts, rows):
+    def _distributional_terms(
+        self,
+        obs: torch.Tensor,
+        next_obs: torch.Tensor,
+        actions: torch.Tensor,
+        returns: torch.Tensor,
+        discounts: torch.Tensor,
+    ) -> LearnTerms:
+        """C51: cross-entropy loss and KL priority of the projected n-step target (Bellemare et al.)."""
+        rows = torch.arange(actions.shape[0], device=self.device)
+        support = self.online.support  # [Z] atoms z_j from v_min to v_max
         with self._autocast():
-            log_probs = self.online(obs)[rows, actions]
+            log_p = self.online(obs)[rows, actions].float()  # [B, Z] log p(z_j | s, a)
         with torch.no_grad(), self._autocast():
-            target_log_probs = self.target(next_obs)
-            next_actions = self._next_actions(next_obs, target_log_probs)
-        next_probs = target_log_probs[rows, next_actions].exp()
-        projected = categorical_projection(next_probs, returns, discounts, self.online.support)
-        losses = -(projected * log_probs).sum(-1)
-        q_taken = (log_probs.detach().exp() * self.online.support).sum(-1).mean()
-        return losses, q_taken
+            target_log_p = self.target(next_obs).float()  # [B, A, Z]
+            next_actions = self._bootstrap_actions(next_obs, (target_log_p.exp() * support).sum(-1))
+        next_p = target_log_p[rows, next_actions].exp()  # [B, Z] p'(z_j | s', a*)
+        target_p = categorical_projection(next_p, returns, discounts, support)  # [B, Z] Phi(R + g^n z)
+        cross_entropy = -(target_p * log_p).sum(-1)  # [B] H(target, p), the loss
+        # KL(target || p) = H(target, p) - H(target), with 0 log 0 = 0: the contest's priority.
+        target_entropy = -(target_p * torch.log(target_p.clamp_min(1e-30))).sum(-1)  # [B]
+        kl = (cross_entropy.detach() - target_entropy).clamp_min(0.0)  # [B]
+        shifted = returns[:, None] + discounts[:, None] * support[None, :]  # [B, Z] R + g^n z_j
+        outside = (shifted < support[0]) | (shifted > support[-1])  # [B, Z] beyond the support
+        extra = {
+            "target_edge_mass": float((target_p[:, 0] + target_p[:, -1]).mean()),
+            "target_clipped_mass": float((next_p * outside).sum(-1).mean()),
+        }
+        q_taken = (log_p.detach().exp() * support).sum(-1).mean()
+        return LearnTerms(cross_entropy, kl, q_taken, extra)
 
-    def _scalar_losses(self, obs, next_obs, actions, returns, discounts, rows):
+    def _scalar_terms(
+        self,
+        obs: torch.Tensor,
+        next_obs: torch.Tensor,
+        actions: torch.Tensor,
+        returns: torch.Tensor,
+        discounts: torch.Tensor,
+    ) -> LearnTerms:
+        """Expected Q: Huber loss and |TD error| priority of the n-step double-Q target."""
+        rows = torch.arange(actions.shape[0], device=self.device)
         with self._autocast():
-            q = self.online(obs)[rows, actions]
+            q = self.online(obs)[rows, actions].float()  # [B] Q(s, a)
         with torch.no_grad(), self._autocast():
-            target_q = self.target(next_obs)
-            next_actions = self._next_actions(next_obs, target_q)
-        targets = returns + discounts * target_q[rows, next_actions].float()
-        losses = F.huber_loss(q, targets, reduction="none", delta=self.config.huber_delta)
-        return losses, q.detach().mean()
+            target_next_q = self.target(next_obs).float()  # [B, A]
+            next_actions = self._bootstrap_actions(next_obs, target_next_q)
+        targets = returns + discounts * target_next_q[rows, next_actions]  # [B] R + g^n Q'(s', a*)
+        losses = F.huber_loss(q, targets, reduction="none", delta=self.config.huber_delta)  # [B]
+        td_abs = (targets - q.detach()).abs()  # [B]
+        return LearnTerms(losses, td_abs, q.detach().mean(), {})
 
     def sync_target(self) -> None:
         """Copy the online network's weights into the target network."""
         self.target.load_state_dict(self.online.state_dict())
 
-    def step(self, num_env_steps: int = 1) -> list[dict[str, float]]:
-        """Advance the agent-step counter by ``num_env_steps`` (one per environment that acted) and run
-        the learn steps and target syncs that fall due: an update at every multiple of
-        update_period_steps from learning_starts_steps on (skipped while the replay holds fewer than a
-        batch), a target sync at every multiple of target_update_steps."""
+    def learn_on_schedule(self, num_env_steps: int = 1) -> list[dict[str, float]]:
+        """Count ``num_env_steps`` more training agent steps (one per environment that acted) and make
+        the updates and target syncs that fall due (see the class docstring); returns their metrics.
+
+        Learning starts at the first call that finds the replay at ``learning_starts_transitions``;
+        that call's steps count after the start."""
         if num_env_steps < 0:
             raise RainbowError(f"num_env_steps must be non-negative, got {num_env_steps}")
         c = self.config
         before, self.steps = self.steps, self.steps + num_env_steps
+        if not self.learning_started and len(self.replay) >= c.learning_starts_transitions:
+            self.learning_start_step = before
+            self.learning_start_replay_size = len(self.replay)
         metrics: list[dict[str, float]] = []
-        if self.steps >= c.learning_starts_steps:
-            start = max(before, c.learning_starts_steps - 1)
-            due = self.steps // c.update_period_steps - start // c.update_period_steps
+        if self.learning_started:
+            start = self.learning_start_step
+            old, new = max(before, start) - start, self.steps - start
+            self.updates_owed += new // c.update_period_steps - old // c.update_period_steps
             if len(self.replay) >= c.batch_size:
-                metrics = [self.learn() for _ in range(due)]
+                metrics = [self.learn() for _ in range(self.updates_owed)]
+                self.updates_owed = 0
         if self.steps // c.target_update_steps > before // c.target_update_steps:
             self.sync_target()
         return metrics
@@ -240,7 +348,11 @@ class RainbowAgent:
             "optimizer": self.optimizer.state_dict(),
             "steps": self.steps,
             "updates": self.updates,
+            "updates_owed": self.updates_owed,
+            "learning_start_step": self.learning_start_step,
+            "learning_start_replay_size": self.learning_start_replay_size,
             "act_calls": self.act_calls,
+            "noise_borrowed": self._noise_borrowed,
             "noise_generator": self.noise_generator.get_state(),
             "rng": self.rng.bit_generator.state,
         }
@@ -260,6 +372,10 @@ class RainbowAgent:
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.steps, self.updates, self.act_calls = state["steps"], state["updates"], state["act_calls"]
+        self.updates_owed = state["updates_owed"]
+        self.learning_start_step = state["learning_start_step"]
+        self.learning_start_replay_size = state["learning_start_replay_size"]
+        self._noise_borrowed = state["noise_borrowed"]
         self.noise_generator.set_state(state["noise_generator"])
         self.rng.bit_generator.state = state["rng"]
         if "replay" in state:

@@ -99,12 +99,12 @@ def filled_agent(
     )
     rng = np.random.default_rng(seed)
     frames = rng.integers(0, 256, (64, 4, 84, 84), dtype=np.uint8)
-    handle = agent.replay.start_episode(frames[0], staged=False)
+    handle = agent.replay.start_episode(frames[0])
     for t in range(transitions):
         done = t % 1_000 == 999
         agent.replay.add(handle, t % NUM_ACTIONS, float(rng.normal()), frames[(t + 1) % 64], done, False)
         if done:
-            handle = agent.replay.start_episode(frames[t % 64], staged=False)
+            handle = agent.replay.start_episode(frames[t % 64])
     return agent
 
 

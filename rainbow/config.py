@@ -1,7 +1,8 @@
 """Rainbow hyperparameters: one documented dataclass and its named presets.
 
-Intervals carry their unit: ``*_steps`` are agent steps (one action of one environment; with N
-environments in parallel, one vectorised step is N agent steps), ``*_updates`` are learn steps.
+Quantities carry their unit: ``*_steps`` are agent steps (one action of one environment; with N
+environments in parallel, one vectorised step is N agent steps), ``*_transitions`` count transitions
+in the replay.
 """
 
 from __future__ import annotations
@@ -34,9 +35,11 @@ class RainbowConfig:
     num_atoms: int = 51
     """Atoms of the categorical return distribution (distributional only)."""
     v_min: float = -200.0
-    """Lowest atom of the support, in the units of the rewards the agent is given (after any scaling)."""
+    """Lowest atom of the support, in the units of the rewards the agent learns from (after
+    ``reward_scale`` and any scaling of the environment's)."""
     v_max: float = 200.0
-    """Highest atom of the support, in the units of the rewards the agent is given (after any scaling)."""
+    """Highest atom of the support, in the units of the rewards the agent learns from (after
+    ``reward_scale`` and any scaling of the environment's)."""
     huber_delta: float = 1.0
     """Huber-loss threshold of the scalar (non-distributional) loss."""
 
@@ -63,9 +66,12 @@ class RainbowConfig:
     """Multi-step return length (1 = one-step returns, i.e. multi-step off)."""
     double_q: bool = True
     """Double Q: the online network picks the next action, the target network evaluates it."""
-    bootstrap_on_truncation: bool = True
-    """Bootstrap from the last observation when an episode is cut by a time limit. False treats a
-    truncation as a terminal, as the contest baseline did."""
+    bootstrap_on_truncation: bool = False
+    """Bootstrap from the last observation when an episode is cut by a time limit (True), or treat
+    a truncation as a terminal (False, as the contest baseline did)."""
+    reward_scale: float = 1.0
+    """Every reward is multiplied by this before it enters the replay, so the C51 support can fit
+    the returns (1 = the contest's unscaled rewards, as its Rainbow learned from)."""
 
     # --- optimisation --------------------------------------------------------------------------
     learning_rate: float = 1e-4
@@ -79,14 +85,18 @@ class RainbowConfig:
     not clip)."""
 
     # --- schedule ------------------------------------------------------------------------------
-    learning_starts_steps: int = 20_000
-    """No learn step before this many agent steps (and never before the replay holds a batch)."""
-    random_warmup: bool = True
-    """Act uniformly at random until ``learning_starts_steps`` (Dopamine's warm-up), so the first
-    replay holds varied data; False acts with the untrained network from the start (Kaixhin/Rainbow),
-    whose near-constant choice can keep a whole run from ever seeing a reward."""
+    learning_starts_transitions: int = 20_000
+    """Learning starts when the replay first holds this many sampleable transitions (anyrl's
+    minimum buffer size); from then on the updates follow the training agent steps. Counting the
+    replay rather than agent steps makes every curriculum start learning on the same amount of data."""
+    random_warmup: bool = False
+    """Act uniformly at random until learning starts (Dopamine's warm-up), so the first replay holds
+    varied data. False acts with the untrained network from the start, as the contest's Rainbow
+    did; its near-constant choice can keep a short run from ever seeing a reward."""
     update_period_steps: int = 1
-    """One learn step every this many agent steps (1 = one update per agent step)."""
+    """One learn step every this many training agent steps after learning starts (1 = one update per
+    agent step). Updates that fall due while the replay holds less than a batch are owed and made up
+    as soon as it holds one."""
     target_update_steps: int = 8_192
     """Copy the online network into the target network every this many agent steps."""
 
@@ -131,7 +141,7 @@ class RainbowConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
                 raise RainbowError(f"{name} must be a positive integer, got {value!r}")
-        for name in ("learning_starts_steps", "epsilon_decay_steps", "priority_beta_anneal_steps"):
+        for name in ("learning_starts_transitions", "epsilon_decay_steps", "priority_beta_anneal_steps"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 0:
                 raise RainbowError(f"{name} must be a non-negative integer, got {value!r}")
@@ -143,7 +153,7 @@ class RainbowConfig:
             raise RainbowError(f"v_min must be below v_max, got v_min={self.v_min}, v_max={self.v_max}")
         if not 0.0 <= self.gamma <= 1.0:
             raise RainbowError(f"gamma must be in [0, 1], got {self.gamma}")
-        for name in ("learning_rate", "adam_eps", "huber_delta", "priority_epsilon"):
+        for name in ("learning_rate", "adam_eps", "huber_delta", "priority_epsilon", "reward_scale"):
             if not getattr(self, name) > 0:
                 raise RainbowError(f"{name} must be positive, got {getattr(self, name)!r}")
         if self.noisy_sigma0 < 0:
@@ -163,10 +173,15 @@ class RainbowConfig:
 
 CONTEST = RainbowConfig()
 """The Retro Contest's joint Rainbow baseline (anyrl-py), as the paper reuses it: Nature CNN, dueling,
-noisy dense layers (sigma0 0.5), C51 on [-200, 200], double Q, 3-step returns, gamma 0.99, Adam 1e-4
-(eps 1.5e-4), batch 32, PER 500k (alpha 0.5, beta 0.4 constant, epsilon 0.1), learning from 20k
-steps, one update per agent step, target sync every 8,192 steps, truncation bootstrapped (set
-``bootstrap_on_truncation=False`` for the baseline's exact treatment)."""
+noisy dense layers (sigma0 0.5), C51 on [-200, 200] over unscaled rewards, double Q, 3-step returns,
+gamma 0.99, Adam 1e-4 (eps 1.5e-4), batch 32, PER 500k (alpha 0.5, beta 0.4 constant, epsilon 0.1,
+priorities from the KL divergence of target and prediction), learning once the replay holds 20k
+transitions, one update per agent step, target sync every 8,192 steps, a truncation treated as a
+terminal, and the untrained network acting until learning starts.
+
+Departures from anyrl, each forced by the harness: rollouts come from a curriculum's episodes on
+subprocess workers in lockstep rather than anyrl's asynchronous player, and noisy layers have a
+noise-free evaluation mode (anyrl's had none; ``--eval-policy noisy`` plays as anyrl did)."""
 
 HESSEL = RainbowConfig(
     v_min=-10.0,
@@ -174,38 +189,47 @@ HESSEL = RainbowConfig(
     learning_rate=6.25e-5,
     update_period_steps=4,
     target_update_steps=8_000,
-    learning_starts_steps=20_000,
+    learning_starts_transitions=20_000,
+    random_warmup=True,
+    bootstrap_on_truncation=True,
     replay_capacity=1_000_000,
     priority_beta_final=1.0,
     priority_beta_anneal_steps=50_000_000,
     priority_epsilon=1e-6,
 )
 """Hessel et al. (2018), Atari Rainbow: lr 6.25e-5, support [-10, 10], an update every 4 agent steps,
-target every 32K frames (8K steps), learning from 80K frames (20K steps), replay 1M, beta 0.4 -> 1
-over the 200M-frame (50M-step) run. Rewards are expected clipped to [-1, 1], as in the paper."""
+target every 32K frames (8K steps), learning from 80K frames (20K transitions) of random play (as
+Dopamine fills its replay), replay 1M, beta 0.4 -> 1 over the 200M-frame (50M-step) run, time-limit
+truncations bootstrapped. Rewards are expected clipped to [-1, 1], as in the paper."""
 
 CPU = RainbowConfig(
     encoder="small",
     hidden_size=256,
-    v_min=-1000.0,
-    v_max=1000.0,
+    reward_scale=0.01,
+    v_min=-10.0,
+    v_max=100.0,
     learning_rate=2.5e-4,
     max_grad_norm=10.0,
-    learning_starts_steps=1_000,
+    learning_starts_transitions=1_000,
+    random_warmup=True,
+    bootstrap_on_truncation=True,
     update_period_steps=2,
     target_update_steps=2_000,
     replay_capacity=100_000,
 )
-"""Short experiments on two CPU cores (runs of 10k-100k agent steps). The small encoder and 256
-hidden units cut a learn step to about a third of the contest network's compute (1.1 vs 3.4 GFLOP).
-The support [-1000, 1000] covers the unscaled contest reward's discounted returns (a running agent
-earns 5-20 per step, so returns reach the hundreds to thousands at gamma 0.99); the contest's
-[-200, 200] saturates there, and a saturated support cannot tell running from standing at a wall.
-One update every 2 agent steps, learning from 1k steps (random actions until then) and a target
-sync every 2k steps make a 12k-step run do 5.5k updates. The larger lr (2.5e-4, Nature DQN's) and
-gradient clipping at 10 suit so few updates. Measured on this project's 2-core machine, Joint on
-two synthetic levels for 12k steps (stall limit 150): the noisy policy scores 2.0x and 2.9x the
-random policy (seeds 0 and 1), see tests/test_train_learning.py."""
+"""Short experiments on two CPU cores (runs of 10k-100k agent steps); the measurements behind each
+choice are in docs/results/learning.md.
+
+- Small encoder and 256 hidden units: about a third of the contest network's compute per update.
+- Rewards scaled by 0.01 onto the support [-10, 100]: unscaled contest rewards (5-25 per agent step
+  while running) give discounted returns in the thousands, beyond any support of 51 atoms that
+  still resolves a step's reward; a support the returns overflow piles the target's mass on its
+  edge atom and cannot tell running from standing at a wall.
+- Random actions until the replay holds 1k transitions, so the first batches hold varied data.
+- One update every 2 agent steps, a target sync every 2k steps, lr 2.5e-4 (Nature DQN's) and
+  gradient clipping at 10: a few thousand updates must do in a short run.
+- Time-limit and stall-limit truncations are bootstrapped: the stall limit cuts episodes that a
+  terminal would teach the agent are worthless."""
 
 
 PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU}

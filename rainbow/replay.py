@@ -14,9 +14,12 @@ once its n-step window is complete: n later transitions written, or its episode 
 transition at the end of an episode is lost. It leaves the tree when its slot, or any frame of its
 observation stack, is overwritten (tracked with per-slot write counters, ``epoch``).
 
-Episodes. ``start_episode`` returns a handle. A staged episode (the default) is kept aside until
-``commit`` writes it (a curriculum can decide after the episode) or ``discard`` drops it; an
-episode started with ``staged=False`` writes through as it goes, so the learner sees fresh data.
+Episodes. ``start_episode`` returns a handle; ``add`` writes each transition as it happens, and
+``discard`` closes an episode that will not end (its transitions whose n-step windows are still
+incomplete are dropped). The replay has no notion of keeping an episode aside: a caller that decides
+after an episode whether to learn from it buffers the episode itself and writes it afterwards.
+
+Rewards are stored multiplied by ``reward_scale``, the units the C51 support is given in.
 
 Capacity counts frame slots: transitions plus one final frame per episode (plus one per extra
 distinct first frame), so ``capacity`` slots hold slightly fewer than ``capacity`` transitions.
@@ -58,12 +61,8 @@ class ReplayBatch:
 
 @dataclass
 class _Episode:
-    """An open episode: its staged steps, or its write position when writing through."""
+    """An open episode: its write position and the transitions whose n-step windows are open."""
 
-    staged: bool
-    first_obs: np.ndarray | None = None
-    steps: list[tuple[int, float, np.ndarray, bool, bool]] = field(default_factory=list)
-    ended: bool = False
     obs_slot: int = -1
     recent_epochs: collections.deque[int] = field(default_factory=collections.deque)
     pending: collections.deque[tuple[int, int]] = field(default_factory=collections.deque)
@@ -99,6 +98,7 @@ class ReplayBuffer:
         beta_anneal_steps: int = 0,
         priority_epsilon: float = 0.1,
         bootstrap_on_truncation: bool = True,
+        reward_scale: float = 1.0,
         seed: int = 0,
     ) -> None:
         obs_shape = tuple(int(d) for d in obs_shape)
@@ -124,6 +124,7 @@ class ReplayBuffer:
         self.beta_anneal_steps = beta_anneal_steps
         self.priority_epsilon = priority_epsilon
         self.bootstrap_on_truncation = bootstrap_on_truncation
+        self.reward_scale = float(reward_scale)
         self.rng = np.random.default_rng(seed)
         self.frames = np.zeros((self.capacity, *obs_shape[1:]), dtype=np.uint8)
         self.slots = {name: np.zeros(self.capacity, dtype=dt) for name, dt in _PER_SLOT_DTYPES.items()}
@@ -152,6 +153,7 @@ class ReplayBuffer:
             beta_anneal_steps=config.priority_beta_anneal_steps,
             priority_epsilon=config.priority_epsilon,
             bootstrap_on_truncation=config.bootstrap_on_truncation,
+            reward_scale=config.reward_scale,
             seed=seed,
         )
 
@@ -188,15 +190,12 @@ class ReplayBuffer:
         except KeyError:
             raise RainbowError(f"no open replay episode with handle {handle}") from None
 
-    def start_episode(self, first_obs: np.ndarray, staged: bool = True) -> int:
-        """Open an episode at its first observation; returns the handle for add/commit/discard."""
+    def start_episode(self, first_obs: np.ndarray) -> int:
+        """Open an episode at its first observation (written at once); returns the handle for add."""
         first_obs = self._check_obs(first_obs, "first observation")
         handle = next(self._handles)
-        episode = _Episode(staged=staged, recent_epochs=collections.deque(maxlen=self.stack))
-        if staged:
-            episode.first_obs = first_obs.copy()
-        else:
-            self._write_first(episode, first_obs)
+        episode = _Episode(recent_epochs=collections.deque(maxlen=self.stack))
+        self._write_first(episode, first_obs)
         self._episodes[handle] = episode
         return handle
 
@@ -209,43 +208,42 @@ class ReplayBuffer:
         terminated: bool,
         truncated: bool,
     ) -> None:
-        """Record one transition of an open episode (only next_obs's newest frame is stored).
-
-        A write-through episode closes itself when it ends; a staged one waits for commit/discard."""
-        episode = self._episode(handle)
-        if episode.ended:
-            raise RainbowError(f"replay episode {handle} has ended; start a new episode")
+        """Write one transition of an open episode (only next_obs's newest frame is stored); the
+        episode closes itself when it ends."""
         frame = self._check_obs(next_obs, "next observation")[-1]
-        step = (int(action), float(reward), frame, bool(terminated), bool(truncated))
-        if episode.staged:
-            episode.steps.append((step[0], step[1], frame.copy(), step[3], step[4]))
-            episode.ended = bool(terminated or truncated)
-        else:
-            self._write_step(episode, *step)
-            if terminated or truncated:
-                del self._episodes[handle]
+        self.add_frame(handle, action, reward, frame, terminated, truncated)
 
-    def commit(self, handle: int) -> None:
-        """Write a staged episode into the replay. If it has not ended, it stays open, writing through."""
+    def add_frame(
+        self,
+        handle: int,
+        action: int,
+        reward: float,
+        next_frame: np.ndarray,
+        terminated: bool,
+        truncated: bool,
+    ) -> None:
+        """As :meth:`add`, given only the newest frame [H, W] of the next observation."""
         episode = self._episode(handle)
-        if not episode.staged:
-            raise RainbowError(f"replay episode {handle} writes through; it has nothing to commit")
-        self._write_first(episode, episode.first_obs)
-        for step in episode.steps:
-            self._write_step(episode, *step)
-        episode.staged, episode.first_obs, episode.steps = False, None, []
-        if episode.ended:
+        next_frame = np.asarray(next_frame)
+        if next_frame.shape != self.obs_shape[1:] or next_frame.dtype != np.uint8:
+            raise RainbowError(
+                f"next frame must be uint8 of shape {self.obs_shape[1:]}, "
+                f"got {next_frame.dtype} of shape {next_frame.shape}"
+            )
+        scaled = float(reward) * self.reward_scale
+        self._write_step(episode, int(action), scaled, next_frame, bool(terminated), bool(truncated))
+        if terminated or truncated:
             del self._episodes[handle]
 
     def discard(self, handle: int) -> None:
-        """Drop an open episode: all of a staged one; of a write-through one, the transitions whose
-        n-step windows are still incomplete (what it already wrote stays)."""
+        """Close an episode that will not end here: what it wrote stays; its transitions whose n-step
+        windows are still incomplete are dropped."""
         self._episode(handle)
         del self._episodes[handle]
 
     @property
     def open_episodes(self) -> int:
-        """Number of open (staged or writing) episodes."""
+        """Number of open episodes."""
         return len(self._episodes)
 
     # --- writing -------------------------------------------------------------------------------
@@ -354,7 +352,7 @@ class ReplayBuffer:
         if batch_size <= 0:
             raise RainbowError(f"batch_size must be positive, got {batch_size}")
         if self.num_sampleable == 0:
-            raise RainbowError("the replay holds no sampleable transition yet; add and commit episodes first")
+            raise RainbowError("the replay holds no sampleable transition yet; add episodes first")
         total = self.tree.total
         masses = (np.arange(batch_size) + self.rng.random(batch_size)) * (total / batch_size)
         indices = self.tree.find(np.minimum(masses, total))
@@ -416,7 +414,7 @@ class ReplayBuffer:
     # --- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """The stored transitions as torch tensors and Python scalars (``torch.load(weights_only=True)``
-        reads it). Open episodes are not included: commit or finish them first."""
+        reads it). Open episodes are not included: finish or discard them first."""
         used = min(self.writes, self.capacity)
         return {
             "capacity": self.capacity,

@@ -74,7 +74,7 @@ TOY_CONFIG = get_preset("cpu").replace(
     v_min=-2.0,
     v_max=2.0,
     learning_rate=5e-4,
-    learning_starts_steps=500,
+    learning_starts_transitions=500,
     target_update_steps=250,
     replay_capacity=20_000,
     noisy_sigma0=0.2,
@@ -124,7 +124,7 @@ def train_toy(
     )
     envs = [CatchEnv() for _ in range(num_envs)]
     obs = np.stack([env.reset(seed=seed * 1000 + i)[0] for i, env in enumerate(envs)])
-    handles = [agent.replay.start_episode(o, staged=False) for o in obs]
+    handles = [agent.replay.start_episode(o) for o in obs]
     bar = tqdm(total=agent_steps, disable=not progress, desc="catch", unit="step")
     recent: list[float] = []
     while agent.steps < agent_steps:
@@ -135,9 +135,9 @@ def train_toy(
             if terminated or truncated:
                 recent = [*recent[-99:], reward]
                 next_obs, _ = env.reset()
-                handles[i] = agent.replay.start_episode(next_obs, staged=False)
+                handles[i] = agent.replay.start_episode(next_obs)
             obs[i] = next_obs
-        metrics = agent.step(num_envs)
+        metrics = agent.learn_on_schedule(num_envs)
         bar.update(num_envs)
         if metrics and recent:
             bar.set_postfix(loss=f"{metrics[-1]['loss']:.3f}", ret100=f"{np.mean(recent):+.2f}")

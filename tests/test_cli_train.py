@@ -27,7 +27,7 @@ SMALL = [
     "--backend", "synthetic",
     "--num-envs", "2",
     "--env.time-limit-steps", "60",
-    "--rainbow.learning-starts-steps", "100",
+    "--rainbow.learning-starts-transitions", "100",
     "--rainbow.replay-capacity", "5000",
     "--rainbow.hidden-size", "64",
     "--log-interval-steps", "100",

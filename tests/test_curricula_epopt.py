@@ -38,6 +38,8 @@ def test_warmup_switch_is_decided_at_round_creation():
     assert curriculum.select(warm, returns) == [True] * 20
     assert sum(curriculum.select(late, returns)) == 4
     assert _epopt(warmup_fraction=0.0).next_round(0.0).phase == ADVERSARIAL
+    # Only adversarial batches are staged for filtering; warm-up batches write through.
+    assert (curriculum.filters(warm), curriculum.filters(late)) == (False, True)
 
 
 def test_adversarial_select_keeps_the_lowest_returns():

@@ -77,6 +77,26 @@ def test_payoff_is_paired_mean_gain_scaled_then_applied_to_the_bandit():
         np.testing.assert_allclose(got, want, rtol=1e-12)
 
 
+def test_a_round_before_learning_started_pays_the_bandit_nothing():
+    curriculum = _rgc(seed=1)
+    before = curriculum.probabilities()["level"].copy()
+    round_ = curriculum.next_round(0.0)
+    outcome = _outcome(round_, [0.0, 0.0], [500.0, 500.0])
+    curriculum.observe(RoundOutcome(**{**outcome.__dict__, "learning_started": False}))
+    np.testing.assert_array_equal(curriculum.probabilities()["level"], before)
+    metrics = curriculum.metrics()
+    assert metrics["bandit_updates"] == 0 and metrics["unpaid_rounds"] == 1
+    assert metrics["rounds"] == 1  # counted as a round, not as a bandit step
+    restored = _rgc(seed=1)
+    restored.load_state_dict(json.loads(json.dumps(curriculum.state_dict())))
+    assert restored.metrics()["unpaid_rounds"] == 1
+    for gain in (500.0, -100.0, 900.0):
+        round_ = curriculum.next_round(0.0)
+        curriculum.observe(_outcome(round_, [0.0, 0.0], [gain, gain]))
+    assert curriculum.metrics()["bandit_updates"] == 3
+    assert not np.array_equal(curriculum.probabilities()["level"], before)
+
+
 def test_evaluation_steps_are_counted_apart():
     curriculum = _rgc()
     for _ in range(4):

@@ -12,7 +12,7 @@ import pytest
 from sonic_rgc.envs import make_env
 from sonic_rgc.envs.testing import ScriptedEnvFactory, TestIntegration, build_test_integration
 from sonic_rgc.envs.vector import EnvWorkers, worker_seed
-from sonic_rgc.errors import LevelError
+from sonic_rgc.errors import EnvFault, LevelError
 from sonic_rgc.levels import Level
 
 GAME_A = Level("ScriptedGame-Genesis", "Level1")
@@ -102,6 +102,20 @@ def test_worker_killed_while_idle_fails_its_next_step_and_reset_recovers() -> No
         time.sleep(0.2)
         assert workers.reset({0: GAME_A})[0].shape == (4, 84, 84)  # retried on a fresh worker
         assert workers.restarts == 2
+
+
+def test_an_env_that_raises_stops_the_caller_naming_level_and_worker() -> None:
+    with EnvWorkers(ScriptedEnvFactory(raise_at_frame=6), num_envs=2, seed=0) as workers:
+        workers.reset({0: GAME_A, 1: GAME_A2})
+        workers.step({0: 1})  # worker 0 at frame 4: its next step reaches frame 6 and raises
+        with pytest.raises(EnvFault) as raised:
+            workers.step({0: 1, 1: 1})
+        message = str(raised.value)
+        assert "\n" not in message
+        assert str(GAME_A) in message and "env worker 0" in message
+        assert "RuntimeError: scripted fault at frame 6" in message
+        assert "Traceback" in raised.value.worker_traceback
+        assert workers.restarts == 0, "a fault of the env is not a death: no restart"
 
 
 def test_hung_worker_times_out_instead_of_hanging() -> None:

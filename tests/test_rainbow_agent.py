@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from rainbow import RainbowAgent, RainbowConfig, RainbowError
+from rainbow.projection import categorical_projection
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -29,7 +30,7 @@ SMALL = RainbowConfig(
     v_max=5.0,
     learning_rate=1e-3,
     replay_capacity=500,
-    learning_starts_steps=0,
+    learning_starts_transitions=0,
     batch_size=16,
     max_grad_norm=10.0,
 )
@@ -39,15 +40,21 @@ def random_obs(rng, n):
     return rng.integers(0, 256, (n, 4, 84, 84), dtype=np.uint8)
 
 
+def fill(agent, transitions, seed=123):
+    """Write ``transitions`` sampleable transitions (episodes of 20 steps, each ended)."""
+    rng = np.random.default_rng(seed + len(agent.replay))
+    while transitions > 0:
+        length = min(20, transitions)
+        handle = agent.replay.start_episode(random_obs(rng, 1)[0])
+        for t in range(length):
+            done = t == length - 1
+            agent.replay.add(handle, t % 4, float(rng.normal()), random_obs(rng, 1)[0], done, False)
+        transitions -= length
+
+
 def filled_agent(config=SMALL, seed=0, transitions=60):
     agent = RainbowAgent(config, num_actions=4, device="cpu", seed=seed)
-    rng = np.random.default_rng(123)
-    handle = agent.replay.start_episode(random_obs(rng, 1)[0], staged=False)
-    for t in range(transitions):
-        done = t % 20 == 19
-        agent.replay.add(handle, t % 4, float(rng.normal()), random_obs(rng, 1)[0], done, False)
-        if done:
-            handle = agent.replay.start_episode(random_obs(rng, 1)[0], staged=False)
+    fill(agent, transitions)
     return agent
 
 
@@ -93,27 +100,66 @@ def test_learn_lowers_the_loss_on_a_fixed_batch(changes):
     assert agent.updates == 21
 
 
-def test_learn_updates_priorities_of_the_sampled_transitions():
-    agent = filled_agent()
-    before = agent.replay.tree.total
-    agent.learn()
-    assert agent.replay.tree.total != before
-    assert agent.replay.max_priority >= 1.0
-
-
-def test_step_follows_the_update_and_target_schedule():
-    config = SMALL.replace(learning_starts_steps=10, update_period_steps=4, target_update_steps=8)
+def test_learn_writes_kl_priorities_of_the_sampled_transitions():
+    config = SMALL.replace(noisy=False, priority_alpha=0.5, priority_epsilon=0.1)
     agent = filled_agent(config)
-    counts = [len(agent.step(3)) for _ in range(6)]
-    # agent steps 3, 6, 9, 12, 15, 18: updates at 12 and 16 (from step 10 on, every 4)
-    assert counts == [0, 0, 0, 1, 0, 1]
-    assert agent.steps == 18 and agent.updates == 2
-    synced = filled_agent(config)
-    synced.step(7)
+    batch = agent.replay.sample(16)
+    with torch.no_grad():
+        log_p = agent.online(torch.from_numpy(batch.obs))[torch.arange(16), torch.from_numpy(batch.actions)]
+        next_obs = torch.from_numpy(batch.next_obs)
+        best = (agent.online(next_obs).exp() * agent.online.support).sum(-1).argmax(1)  # double Q
+        next_p = agent.target(next_obs).exp()[torch.arange(16), best]
+        target = categorical_projection(
+            next_p, torch.from_numpy(batch.returns), torch.from_numpy(batch.discounts), agent.online.support
+        )
+        kl = torch.where(target > 0, target * (target.log() - log_p), torch.zeros(())).sum(-1)
+    agent.learn(batch)
+    written = agent.replay.tree.get(batch.indices)
+    expected = (kl.numpy().astype(np.float64) + 0.1) ** 0.5
+    np.testing.assert_allclose(written, expected, rtol=1e-4)
+    cross_entropy = -(target * log_p).sum(-1)
+    assert (cross_entropy - kl > 1e-3).any(), "the priority is the KL, not the cross-entropy"
+
+
+def test_scalar_priorities_are_the_absolute_td_error():
+    config = SMALL.replace(noisy=False, distributional=False, double_q=False, priority_epsilon=0.1)
+    agent = filled_agent(config)
+    batch = agent.replay.sample(16)
+    rows = torch.arange(16)
+    with torch.no_grad():
+        q = agent.online(torch.from_numpy(batch.obs))[rows, torch.from_numpy(batch.actions)]
+        next_q = agent.target(torch.from_numpy(batch.next_obs)).max(1).values
+        td = torch.from_numpy(batch.returns) + torch.from_numpy(batch.discounts) * next_q - q
+    agent.learn(batch)
+    expected = (td.abs().numpy().astype(np.float64) + 0.1) ** config.priority_alpha
+    np.testing.assert_allclose(agent.replay.tree.get(batch.indices), expected, rtol=1e-4)
+
+
+def test_learning_starts_at_a_replay_size_then_follows_the_agent_steps():
+    config = SMALL.replace(learning_starts_transitions=40, update_period_steps=4, target_update_steps=8)
+    agent = filled_agent(config, transitions=30)
+    assert agent.learn_on_schedule(12) == [] and not agent.learning_started  # 30 < 40 in the replay
+    fill(agent, 10)
+    counts = [len(agent.learn_on_schedule(3)) for _ in range(6)]
+    # learning starts at the first call that finds 40 transitions (steps 12 -> 15); from there one
+    # update every 4 steps: 3, 6, 9, 12, 15, 18 steps after the start give 0, 1, 2, 3, 3, 4 in all
+    assert counts == [0, 1, 1, 1, 0, 1]
+    assert (agent.learning_start_step, agent.learning_start_replay_size) == (12, 40)
+    assert agent.steps == 30 and agent.updates == 4
+    synced = filled_agent(config, transitions=40)
+    synced.learn_on_schedule(7)
     synced.learn()
     assert not torch.equal(synced.online.hidden.weight_mu, synced.target.hidden.weight_mu)
-    synced.step(1)
+    synced.learn_on_schedule(1)
     assert torch.equal(synced.online.hidden.weight_mu, synced.target.hidden.weight_mu)
+
+
+def test_updates_due_while_the_replay_holds_less_than_a_batch_are_made_up():
+    config = SMALL.replace(learning_starts_transitions=2, update_period_steps=1, batch_size=16)
+    agent = filled_agent(config, transitions=5)
+    assert agent.learn_on_schedule(10) == [] and agent.updates_owed == 10
+    fill(agent, 20)
+    assert len(agent.learn_on_schedule(3)) == 13 and agent.updates_owed == 0
 
 
 def test_same_seed_gives_same_actions_and_updates():
@@ -171,12 +217,17 @@ def test_bf16_autocast_switch_stays_close_to_fp32():
 
 
 def test_random_warmup_acts_uniformly_until_learning_starts() -> None:
-    config = SMALL.replace(noisy=False, epsilon_start=0.0, epsilon_final=0.0, learning_starts_steps=50)
+    config = SMALL.replace(
+        noisy=False, epsilon_start=0.0, epsilon_final=0.0, learning_starts_transitions=50, random_warmup=True
+    )
     obs = random_obs(np.random.default_rng(0), 1)
-    warm = RainbowAgent(config, num_actions=4, device="cpu", seed=0)
+    warm = filled_agent(config, transitions=40)
     counts = np.bincount(np.concatenate([warm.act(obs) for _ in range(400)]), minlength=4)
     assert counts.min() > 60, counts  # uniform: about 100 each
-    warm.step(50)
+    warm.learn_on_schedule(50)
+    assert not warm.learning_started  # 50 agent steps, but only 40 transitions in the replay
+    fill(warm, 10)
+    warm.learn_on_schedule(1)
     assert len({int(warm.act(obs)[0]) for _ in range(50)}) == 1  # learning has started: greedy
     cold = RainbowAgent(config.replace(random_warmup=False), num_actions=4, device="cpu", seed=0)
     assert len({int(cold.act(obs)[0]) for _ in range(50)}) == 1

@@ -22,7 +22,7 @@ def test_contest_preset_matches_the_reference_values():
         0.4,
     )
     assert c.priority_epsilon == 0.1
-    assert (c.learning_starts_steps, c.update_period_steps, c.target_update_steps) == (20_000, 1, 8_192)
+    assert (c.learning_starts_transitions, c.update_period_steps, c.target_update_steps) == (20_000, 1, 8_192)
 
 
 def test_hessel_preset_anneals_beta_and_updates_every_four_steps():
@@ -36,7 +36,7 @@ def test_cpu_preset_is_smaller_than_contest():
     assert cpu.encoder == "small" and cpu.hidden_size < contest.hidden_size
     assert cpu.update_period_steps > contest.update_period_steps
     assert cpu.replay_capacity < contest.replay_capacity
-    assert cpu.learning_starts_steps < contest.learning_starts_steps
+    assert cpu.learning_starts_transitions < contest.learning_starts_transitions
 
 
 def test_unknown_preset_lists_valid_names():

@@ -1,4 +1,4 @@
-"""ReplayBuffer: frame stacks and n-step returns at episode boundaries, staging, eviction, PER."""
+"""ReplayBuffer: frame stacks and n-step returns at episode boundaries, eviction, PER, reward scale."""
 
 from __future__ import annotations
 
@@ -37,8 +37,8 @@ def decode(obs: np.ndarray) -> tuple[int, int]:
     return episode, t
 
 
-def run_episode(replay, episode, length, end="terminated", staged=False, commit=True):
-    handle = replay.start_episode(stack(episode, 0), staged=staged)
+def run_episode(replay, episode, length, end="terminated"):
+    handle = replay.start_episode(stack(episode, 0))
     for t in range(length):
         last = t == length - 1
         replay.add(
@@ -49,8 +49,6 @@ def run_episode(replay, episode, length, end="terminated", staged=False, commit=
             terminated=last and end == "terminated",
             truncated=last and end == "truncated",
         )
-    if staged and commit:
-        replay.commit(handle)
     return handle
 
 
@@ -112,7 +110,7 @@ def test_truncation_bootstraps_and_terminal_does_not():
 
 def test_interleaved_write_through_episodes_never_mix_frames():
     replay = make(n_step=3)
-    handles = {e: replay.start_episode(stack(e, 0), staged=False) for e in range(3)}
+    handles = {e: replay.start_episode(stack(e, 0)) for e in range(3)}
     lengths = {0: 9, 1: 4, 2: 6}
     for t in range(max(lengths.values())):
         for e, h in handles.items():
@@ -129,7 +127,7 @@ def test_interleaved_write_through_episodes_never_mix_frames():
 
 def test_write_through_transitions_wait_for_their_n_step_window():
     replay = make(n_step=3)
-    handle = replay.start_episode(stack(0, 0), staged=False)
+    handle = replay.start_episode(stack(0, 0))
     for t in range(5):
         replay.add(handle, 0, 1.0, stack(0, t + 1), False, False)
         assert len(replay) == max(0, t + 1 - 2)
@@ -137,34 +135,17 @@ def test_write_through_transitions_wait_for_their_n_step_window():
     assert len(replay) == 6
 
 
-def test_staged_episodes_enter_only_on_commit():
-    replay = make()
-    kept = run_episode(replay, 0, 5, staged=True, commit=False)
-    dropped = run_episode(replay, 1, 4, staged=True, commit=False)
-    assert len(replay) == 0 and replay.writes == 0 and replay.open_episodes == 2
-    replay.discard(dropped)
-    replay.commit(kept)
-    assert len(replay) == 5 and replay.open_episodes == 0
-    assert {decode(v[0])[0] for v in sample_all(replay, 500).values()} == {0}
-    with pytest.raises(RainbowError, match="no open replay episode"):
-        replay.commit(dropped)
-
-
-def test_committing_an_unfinished_episode_continues_writing_through():
-    replay = make(n_step=2)
-    handle = replay.start_episode(stack(0, 0))
-    replay.add(handle, 0, reward(0, 0), stack(0, 1), False, False)
-    replay.add(handle, 0, reward(0, 1), stack(0, 2), False, False)
-    replay.commit(handle)
-    assert len(replay) == 1
-    replay.add(handle, 0, reward(0, 2), stack(0, 3), True, False)
-    assert len(replay) == 3 and replay.open_episodes == 0
+def test_rewards_are_stored_scaled():
+    replay = make(n_step=1, reward_scale=0.01)
+    run_episode(replay, 0, 3)
+    returns = {decode(v[0])[1]: v[2] for v in sample_all(replay, 300).values()}
+    assert returns == pytest.approx({t: 0.01 * reward(0, t) for t in range(3)})
 
 
 def test_a_first_observation_with_distinct_frames_is_stored_whole():
     replay = make(n_step=1)
     first = np.stack([np.full(SHAPE[1:], v, dtype=np.uint8) for v in (200, 201, 202, 203)])
-    handle = replay.start_episode(first, staged=False)
+    handle = replay.start_episode(first)
     second = np.concatenate([first[1:], np.full((1, *SHAPE[1:]), 204, dtype=np.uint8)])
     replay.add(handle, 1, 1.0, second, True, False)
     batch = replay.sample(4)

@@ -5,10 +5,14 @@ from __future__ import annotations
 import os
 import signal
 
+import numpy as np
+import pytest
+
 from rainbow.agent import RainbowAgent
 from rainbow.config import get_preset
 from sonic_rgc.curricula.base import TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum
+from sonic_rgc.envs import EnvFactory, EnvOptions
 from sonic_rgc.envs.testing import ScriptedEnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import Level
@@ -21,7 +25,11 @@ EPISODE_STEPS = 10
 
 def tiny_agent(seed: int = 0) -> RainbowAgent:
     config = get_preset("cpu").replace(
-        hidden_size=32, replay_capacity=4_000, learning_starts_steps=40, batch_size=8, target_update_steps=50
+        hidden_size=32,
+        replay_capacity=4_000,
+        learning_starts_transitions=40,
+        batch_size=8,
+        target_update_steps=50,
     )
     return RainbowAgent(config, num_actions=7, device="cpu", seed=seed)
 
@@ -106,11 +114,15 @@ def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() ->
     # Joint writes through: every transition of the finished episodes is sampleable, and of the two
     # partial ones (8 and 7 steps) those whose 3-step window is complete.
     n = loop.agent.config.n_step
-    assert not loop.staged
+    assert loop.counters.transitions_committed == loop.counters.transitions_discarded == 0
+    assert loop.counters.transitions_written == 95
     assert len(loop.replay) == 8 * EPISODE_STEPS + (8 - n + 1) + (7 - n + 1)
     assert loop.replay.open_episodes == 0
     assert loop.agent.steps == 95
-    assert rec.updates == (95 - 40) // loop.agent.config.update_period_steps + 1
+    agent = loop.agent
+    assert 40 <= agent.learning_start_replay_size < 40 + 2 * (n + 1)
+    period = agent.config.update_period_steps
+    assert rec.updates == agent.updates == (95 - agent.learning_start_step) // period
     assert curriculum.state_dict()["rounds_observed"] == 8
 
 
@@ -172,8 +184,9 @@ def test_a_killed_worker_reruns_its_episode() -> None:
 
         loop._iterate = iterate
 
-    # EPOpt stages its episodes, so the killed one must leave nothing in the replay.
-    options = {"batch_episodes": 2, "warmup_fraction": 1.0}
+    # EPOpt stages its adversarial batches (here every batch, keeping all), so the killed episode
+    # must leave nothing in the replay.
+    options = {"batch_episodes": 2, "warmup_fraction": 0.0, "epsilon": 1.0}
     loop, rec, _ = run_loop("epopt", total_steps=60, options=options, before_run=kill_after_first_steps)
     assert killed
     assert loop.counters.failed_episodes == 1
@@ -211,3 +224,103 @@ def test_evaluation_episodes_can_be_cut_short() -> None:
     assert all(e.contest_return == 12.0 for e in evals)
     assert all(e.length_steps == EPISODE_STEPS for e in trains)
     assert loop.counters.eval_steps == 3 * len(evals)
+
+
+# --- equal learning and paired payoffs on the synthetic backend ----------------------------------
+
+SYNTHETIC_LEVELS = [
+    Level("SonicTheHedgehog-Genesis-v0", state)
+    for state in ("GreenHillZone.Act1", "MarbleZone.Act2", "SpringYardZone.Act3")
+]
+
+
+def run_synthetic(
+    curriculum_name: str, total_steps: int, *, options=None, config=None, eval_greedy=True, varied=False
+):
+    """A loop on synthetic Sonic levels (episodes cut at 30 steps), recording every round's outcome.
+
+    varied: map the network's choice, shifted by a checksum of the observation, onto actions that
+    move, so that even an untrained greedy policy (which picks one action everywhere) changes its
+    action as the screen changes and sticky actions matter."""
+    config = config or get_preset("cpu").replace(
+        hidden_size=32, replay_capacity=4_000, learning_starts_transitions=200, batch_size=8
+    )
+    agent = RainbowAgent(config, num_actions=7, device="cpu", seed=0)
+    if varied:
+        network_choice = agent._argmax_q
+
+        def varied_choice(obs: np.ndarray, noisy: bool) -> np.ndarray:
+            checksum = obs.reshape(len(obs), -1)[:, ::97].astype(np.int64).sum(1)
+            moving = np.array([1, 3, 6])  # RIGHT, RIGHT+DOWN, B (jump): the screen keeps changing
+            return moving[(network_choice(obs, noisy) + checksum) % len(moving)]
+
+        agent._argmax_q = varied_choice
+    curriculum = make_curriculum(
+        curriculum_name, TaskSpace({"level": SYNTHETIC_LEVELS}), seed=3, options=options
+    )
+    outcomes = []
+    ref: list = []
+    recorder = Recorder(ref)
+    hooks = recorder.hooks()
+    hooks.on_round = outcomes.append
+    factory = EnvFactory(backend="synthetic", options=EnvOptions(time_limit_steps=30))
+    with EnvWorkers(factory, num_envs=2, seed=5) as workers:
+        loop = TrainingLoop(
+            agent=agent,
+            curriculum=curriculum,
+            workers=workers,
+            counters=Counters(),
+            total_steps=total_steps,
+            charge_eval_steps=False,
+            level_of=lambda task: task["level"],
+            hooks=hooks,
+            eval_greedy=eval_greedy,
+            eval_seed=11,
+        )
+        ref.append(loop)
+        loop.run()
+    return loop, recorder, outcomes
+
+
+def test_every_curriculum_gets_the_same_updates_from_the_same_replay_size() -> None:
+    budget = 600
+    runs = {
+        "joint": run_synthetic("joint", budget),
+        "rgc": run_synthetic("rgc", budget),
+        "epopt": run_synthetic("epopt", budget, options={"batch_episodes": 5, "warmup_fraction": 0.5}),
+    }
+    epopt_loop, epopt_rec, _ = runs["epopt"]
+    kept = [e.kept for e in epopt_rec.episodes if e.episode.is_train]
+    assert not all(kept), "the budget must hold an adversarial batch that drops episodes"
+    assert epopt_loop.counters.transitions_committed > 0 and epopt_loop.counters.transitions_discarded > 0
+    agents = {name: loop.agent for name, (loop, _, _) in runs.items()}
+    starts = {name: a.learning_start_replay_size for name, a in agents.items()}
+    updates = {name: a.updates for name, a in agents.items()}
+    n_step, period = agents["joint"].config.n_step, agents["joint"].config.update_period_steps
+    assert all(200 <= size < 200 + 2 * (n_step + 1) for size in starts.values()), starts
+    # Learning starts within one iteration's transitions, so the counts differ by at most a batch's
+    # worth of transitions (8 / 2 = 4 updates), whatever each curriculum keeps.
+    assert max(updates.values()) - min(updates.values()) <= 8 // period, updates
+    assert min(updates.values()) >= (budget - 200 - 2 * (n_step + 1)) // period - 1, updates
+    for loop, rec, _ in runs.values():
+        assert rec.updates == loop.agent.updates and loop.agent.updates_owed == 0
+
+
+@pytest.mark.parametrize("eval_greedy", [True, False])
+def test_a_round_without_an_update_pays_a_paired_difference_of_exactly_zero(eval_greedy: bool) -> None:
+    never = get_preset("cpu").replace(
+        hidden_size=32, replay_capacity=4_000, learning_starts_transitions=10**6
+    )
+    _, _, outcomes = run_synthetic("rgc", 240, config=never, eval_greedy=eval_greedy, varied=True)
+    assert len(outcomes) >= 3
+    for outcome in outcomes:
+        assert not outcome.learning_started
+        assert outcome.post_eval_returns == outcome.pre_eval_returns
+    # The pairs are not equal by accident: sticky actions make different seeds play differently.
+    pre_returns = {r for o in outcomes for r in o.pre_eval_returns}
+    assert len(pre_returns) > 1, pre_returns
+    # Learning has started, but no update falls due inside the run: still exactly 0, and paid.
+    idle = never.replace(learning_starts_transitions=0, update_period_steps=10**6)
+    _, _, outcomes = run_synthetic("rgc", 240, config=idle, eval_greedy=eval_greedy, varied=True)
+    assert all(o.post_eval_returns == o.pre_eval_returns for o in outcomes)
+    assert [o.learning_started for o in outcomes][1:] == [True] * (len(outcomes) - 1)

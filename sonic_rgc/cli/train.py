@@ -17,7 +17,7 @@ from typing import Annotated, Any
 
 import tyro
 
-from rainbow.config import get_preset
+from rainbow.config import RainbowConfig, get_preset
 from sonic_rgc.cli import guarded
 from sonic_rgc.curricula.registry import CURRICULA
 from sonic_rgc.errors import ConfigError
@@ -31,6 +31,8 @@ class TrainArgs(TrainConfig):
 
     curriculum_options: Annotated[dict[str, Any], tyro.conf.Suppress] = field(default_factory=dict)
     """Set through the --<curriculum>.* options instead."""
+    rainbow: RainbowConfig = field(default_factory=RainbowConfig)
+    """The Rainbow hyperparameters: the --preset's, with any of these overrides."""
     run_dir: Path | None = None
     """Run directory (default runs/<split>-<curriculum>-s<seed>)."""
     resume: Path | None = None

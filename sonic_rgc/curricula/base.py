@@ -10,10 +10,11 @@ The trainer and a curriculum talk in *rounds*:
 1. ``round = curriculum.next_round(progress)`` with ``progress`` the fraction of the training budget
    used so far, in [0, 1]. A :class:`Round` lists the training episodes' tasks and the tasks of the
    greedy evaluation episodes to run before and after training (RgC only; empty otherwise).
-2. The trainer runs the pre-evaluation episodes (greedy, never stored in replay), then the training
-   episodes, staging each training episode's transitions; ``curriculum.select(round, train_returns)``
-   says which of them enter the replay (EPOpt keeps the worst ones; the others keep all); then the
-   post-evaluation episodes.
+2. The trainer runs the pre-evaluation episodes (never stored in replay), then the training
+   episodes, then the post-evaluation episodes. A round the curriculum ``filters`` (EPOpt's
+   adversarial batches) has its training episodes staged until they have all ended, and
+   ``curriculum.select(round, train_returns)`` says which of them enter the replay (the worst ones);
+   every other round's training episodes write through to the replay as they are played.
 3. ``curriculum.observe(RoundOutcome(...))`` hands back every episode's return and the agent steps
    spent on training and on evaluation; the curriculum updates itself (bandit weights, counters).
 
@@ -233,6 +234,9 @@ class RoundOutcome:
     """Agent steps spent on the training episodes."""
     eval_steps: int = 0
     """Agent steps spent on the evaluation episodes (RgC's extra cost, counted apart)."""
+    learning_started: bool = True
+    """Whether the learner was already updating when the round began. Before that, training on a
+    task changes nothing, so a round's before/after difference measures nothing (RgC pays no one)."""
     train_scores: tuple[float, ...] = ()
     """One learning-potential score per training episode, aligned with ``train_returns``, of the kind
     the curriculum's ``episode_score`` names; empty when the curriculum asks for none."""
@@ -281,10 +285,6 @@ class Curriculum(ABC):
     name: ClassVar[str]
     """The registry name, also saved in the state to refuse a checkpoint of another curriculum."""
     sequential: ClassVar[bool]
-    selects_episodes: ClassVar[bool] = False
-    """True when :meth:`select` may drop training episodes (EPOpt): the trainer then stages each
-    episode until its round's training phase ends. Otherwise episodes write through to the replay
-    as they are played, so the learner sees fresh data at once."""
     """True: observe round t before asking for round t + 1. False: rounds may be prefetched."""
     options_type: ClassVar[type]
     """The options dataclass of this curriculum."""
@@ -323,6 +323,13 @@ class Curriculum(ABC):
         """The per-episode score the trainer must compute for this curriculum (one of
         :data:`EPISODE_SCORES`) and pass in ``RoundOutcome.train_scores``; None: no score needed."""
         return None
+
+    def filters(self, round: Round) -> bool:
+        """Whether :meth:`select` may drop some of this round's training episodes (EPOpt's adversarial
+        batches). The trainer stages such a round's episodes until the round's training phase ends;
+        every other round's episodes write through to the replay as they are played, so the learner
+        sees fresh data at once."""
+        return False
 
     def select(self, round: Round, train_returns: Sequence[float]) -> list[bool]:
         """Which of the round's training episodes enter the replay (all, unless a curriculum filters)."""

@@ -62,8 +62,11 @@ class EPOpt(Curriculum):
 
     name = "epopt"
     sequential = False
-    selects_episodes = True
     options_type = EPOptOptions
+
+    def filters(self, round: Round) -> bool:
+        """Only adversarial batches are filtered; warm-up batches write through like Joint's."""
+        return round.phase == ADVERSARIAL
 
     def probabilities(self) -> dict[str, np.ndarray]:
         """Uniform over each variable's values (EPOpt filters episodes, it does not steer sampling)."""

@@ -5,8 +5,15 @@ the training level); the trainer evaluates the greedy policy on K evaluation epi
 episodes of the chosen task, and evaluates again on the same K evaluation tasks. The raw payoff is
 the paired learning progress ``mean(post_k - pre_k)``; equation (4) scales it into [-1, 1] and
 equations (3) and (2) update the bandits. The next choice depends on this payoff, so RgC is
-``sequential``. Evaluation episodes cost environment steps that Joint and EPOpt do not spend; the
-base class counts them apart (``eval_steps``).
+``sequential``.
+
+A round that began before the learner started updating pays the bandit nothing
+(``RoundOutcome.learning_started``): its training phase made no update, or only the very first ones,
+so its before/after difference measures the replay filling up, not the level. The trainer pairs the
+k-th pre- and post-evaluation episodes with common random numbers (same level, env seed and noise),
+so a round without an update has a paired difference of exactly 0; paying such rounds would only
+fill the percentiles of equation (4) with zeros. Evaluation episodes cost environment steps that
+Joint and EPOpt do not spend; the base class counts them apart (``eval_steps``).
 
 Default choices, and why:
 
@@ -106,6 +113,8 @@ class RewardGuidedCurriculum(Curriculum):
         self._pending: tuple[int, Choice, tuple[Choice, ...]] | None = None
         self._last_raw_payoff = float("nan")
         self._last_scaled_payoff = float("nan")
+        self._unpaid_rounds = 0
+        """Rounds observed before learning started: they paid the bandit nothing."""
 
     def probabilities(self) -> dict[str, np.ndarray]:
         """Equation (1) of each variable's bandit."""
@@ -124,6 +133,7 @@ class RewardGuidedCurriculum(Curriculum):
             "raw_payoff": self._last_raw_payoff,
             "scaled_payoff": self._last_scaled_payoff,
             "bandit_updates": float(self.bandit.updates),
+            "unpaid_rounds": float(self._unpaid_rounds),
         }
 
     def _make_round(self, round_id: int, progress: float) -> Round:
@@ -163,14 +173,18 @@ class RewardGuidedCurriculum(Curriculum):
                 f"round {outcome.round_id}: expected {k} training, {k} pre- and {k} post-evaluation "
                 f"returns, got {lengths}"
             )
+        choice = self._pending[1]
+        self._pending = None
+        if not outcome.learning_started:
+            self._unpaid_rounds += 1
+            return
         pre = np.asarray(outcome.pre_eval_returns, dtype=np.float64)
         post = np.asarray(outcome.post_eval_returns, dtype=np.float64)
         raw = float(np.mean(post - pre))
         scaled = self.scaler.scale(raw)
-        self.bandit.update(self._pending[1], scaled)
+        self.bandit.update(choice, scaled)
         self._last_raw_payoff = raw
         self._last_scaled_payoff = scaled
-        self._pending = None
 
     def _extra_state(self) -> dict[str, Any]:
         pending = None
@@ -188,6 +202,7 @@ class RewardGuidedCurriculum(Curriculum):
             "pending": pending,
             "last_raw_payoff": _nan_to_none(self._last_raw_payoff),
             "last_scaled_payoff": _nan_to_none(self._last_scaled_payoff),
+            "unpaid_rounds": self._unpaid_rounds,
         }
 
     def _load_extra_state(self, extra: Any) -> None:
@@ -203,6 +218,7 @@ class RewardGuidedCurriculum(Curriculum):
             eval_rng = generator_from_state(extra["eval_rng"])
             last_raw = _none_to_nan(extra["last_raw_payoff"])
             last_scaled = _none_to_nan(extra["last_scaled_payoff"])
+            unpaid_rounds = int(extra["unpaid_rounds"])
             bandit_state, scaler_state = extra["bandit"], extra["scaler"]
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"rgc curriculum state is incomplete or malformed ({exc!r})") from exc
@@ -215,6 +231,7 @@ class RewardGuidedCurriculum(Curriculum):
         self._pending = pending
         self._last_raw_payoff = last_raw
         self._last_scaled_payoff = last_scaled
+        self._unpaid_rounds = unpaid_rounds
 
     def _new_bandit(self) -> MultiExp3S:
         opts = self.options

@@ -154,7 +154,8 @@ class ScriptedSonicEnv(gym.Env):
 
     Frame ``t`` of an episode (``t`` = 1, 2, ...) pays ``rewards[(t - 1) % len(rewards)]`` and is an
     image filled with ``t % 256``. Every button array received is recorded in ``actions``.
-    ``terminate_at_frame`` ends episodes; ``hang_at_frame`` makes that step block (for timeouts).
+    ``terminate_at_frame`` ends episodes; ``hang_at_frame`` makes that step block (for timeouts);
+    ``raise_at_frame`` makes that step raise (for environment faults).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 (Gymnasium's class attribute)
@@ -166,6 +167,7 @@ class ScriptedSonicEnv(gym.Env):
         rewards: Sequence[float] = (1.0,),
         terminate_at_frame: int | None = None,
         hang_at_frame: int | None = None,
+        raise_at_frame: int | None = None,
     ) -> None:
         self.game = game
         self.state = state
@@ -173,6 +175,7 @@ class ScriptedSonicEnv(gym.Env):
         self.rewards = tuple(rewards)
         self.terminate_at_frame = terminate_at_frame
         self.hang_at_frame = hang_at_frame
+        self.raise_at_frame = raise_at_frame
         self.action_space = gym.spaces.MultiBinary(len(self.buttons))
         self.observation_space = gym.spaces.Box(0, 255, (224, 320, 3), dtype=np.uint8)
         self.actions: list[np.ndarray] = []
@@ -194,6 +197,8 @@ class ScriptedSonicEnv(gym.Env):
         self.frame += 1
         if self.frame == self.hang_at_frame:
             time.sleep(3600)
+        if self.frame == self.raise_at_frame:
+            raise RuntimeError(f"scripted fault at frame {self.frame}\nsecond line of the message")
         reward = self.rewards[(self.frame - 1) % len(self.rewards)]
         terminated = self.frame == self.terminate_at_frame
         info = {"x": self.frame, "lives": 3, "state": self.state}
@@ -210,11 +215,18 @@ class ScriptedEnvFactory:
     """Frame at which the scripted env's episodes end."""
     hang_at_frame: int | None = None
     """Frame at which the scripted env's step blocks."""
+    raise_at_frame: int | None = None
+    """Frame at which the scripted env's step raises RuntimeError."""
     options: EnvOptions = field(default_factory=EnvOptions)
     """Preprocessing options of the stack."""
 
     def __call__(self, level: Level, seed: int) -> gym.Env:
         raw = ScriptedSonicEnv(
-            level.game, level.state, self.rewards, self.terminate_at_frame, self.hang_at_frame
+            level.game,
+            level.state,
+            self.rewards,
+            self.terminate_at_frame,
+            self.hang_at_frame,
+            self.raise_at_frame,
         )
         return wrap_contest(raw, level, seed, self.options)

@@ -4,7 +4,8 @@ The trainer tells each worker the level of its next episode at reset and steps a
 workers at once; the workers run in parallel and the call returns when all of them answered. A
 worker that dies (emulator crash, killed process) or stops answering is restarted and its step is
 reported as ``failed`` with the episode ended, so the trainer discards that episode instead of
-hanging or silently losing it.
+hanging or silently losing it. An env that raises inside ``reset`` or ``step`` is not a death: a
+restart would only raise again, so the call raises (an EnvFault naming the level and the worker).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
-from sonic_rgc.errors import SonicRgcError
+from sonic_rgc.errors import EnvFault, SonicRgcError
 from sonic_rgc.levels import Level
 
 EnvFactory = Callable[[Level, int], gym.Env]
@@ -138,7 +139,7 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
                 continue
             try:
                 if command == "reset":
-                    level: Level = payload
+                    level, episode_seed = payload
                     if env is None or game != level.game:
                         if env is not None:
                             env.close()
@@ -146,9 +147,9 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
                         env = factory(level, worker_seed(seed, index, generation, builds))
                         game = level.game
                         builds += 1
-                        obs, _ = env.reset()
+                        obs, _ = env.reset(seed=episode_seed)
                     else:
-                        obs, _ = env.reset(options={"level": level})
+                        obs, _ = env.reset(seed=episode_seed, options={"level": level})
                     conn.send(("ok", obs))
                 elif command == "step":
                     assert env is not None
@@ -156,7 +157,7 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
                     obs = shared_obs.put(obs)
                     conn.send(("ok", (obs, float(reward), bool(terminated), bool(truncated), info)))
             except Exception as error:
-                conn.send(("error", _portable(error)))
+                conn.send(("error", _portable(error, command)))
     except (BrokenPipeError, KeyboardInterrupt):
         return
     finally:
@@ -165,13 +166,40 @@ def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, g
             env.close()
 
 
-def _portable(error: Exception) -> Exception:
-    """``error`` if it pickles (project errors do), else a SonicRgcError carrying its traceback."""
-    try:
-        pickle.loads(pickle.dumps(error))
-    except Exception:
-        return SonicRgcError("env worker failed:\n" + "".join(traceback.format_exception(error)))
-    return error
+@dataclass(frozen=True)
+class _EnvRaised:
+    """What a worker sends back when its env raised: a project error travels as itself (its message
+    is for the user); any other exception as its type, message and traceback text."""
+
+    command: str
+    error: SonicRgcError | None
+    summary: str
+    traceback_text: str
+
+
+def _portable(error: Exception, command: str) -> _EnvRaised:
+    text = "".join(traceback.format_exception(error))
+    first_line = (str(error).strip().splitlines() or [""])[0]
+    summary = f"{type(error).__name__}: {first_line}" if first_line else type(error).__name__
+    project = error if isinstance(error, SonicRgcError) else None
+    if project is not None:
+        try:
+            pickle.loads(pickle.dumps(project))
+        except Exception:
+            project = None
+    return _EnvRaised(command, project, summary, text)
+
+
+def env_fault(raised: _EnvRaised, index: int, level: Level | None) -> SonicRgcError:
+    """The error that stops the run when worker ``index``'s env raised on ``level``."""
+    if raised.error is not None:
+        return raised.error
+    fault = EnvFault(
+        f"the environment raised in {raised.command} on level {level} (env worker {index}): "
+        f"{raised.summary}; this is a fault of the environment, not a crash, so the run stops"
+    )
+    fault.worker_traceback = raised.traceback_text
+    return fault
 
 
 class _WorkerDied(Exception):
@@ -295,17 +323,23 @@ class EnvWorkers:
             return False
         return True
 
-    def reset(self, assignments: Mapping[int, Level]) -> dict[int, np.ndarray]:
+    def reset(
+        self, assignments: Mapping[int, Level], seeds: Mapping[int, int] | None = None
+    ) -> dict[int, np.ndarray]:
         """Reset the given workers in parallel, each on its level; returns their first observations.
 
-        A worker whose env is of another game rebuilds it. A worker that dies during reset is
-        restarted and retried once; errors of the env itself (unknown level, missing ROM) propagate.
+        ``seeds`` reseeds the env of some workers at this reset (``env.reset(seed=...)``: the sticky
+        actions' draws), so two episodes with the same seed, level and actions play alike; the others
+        continue their env's random stream. A worker whose env is of another game rebuilds it. A
+        worker that dies during reset is restarted and retried once; an env that raises stops the
+        caller with the project error it raised, or an EnvFault naming the level and the worker.
         """
         self._check_open()
         indices = self._indices(assignments)
+        seeds = dict(seeds or {})
         result: dict[int, np.ndarray] = {}
         for attempt in range(2):
-            died = [i for i in indices if not self._send(i, ("reset", assignments[i]))]
+            died = [i for i in indices if not self._send(i, ("reset", (assignments[i], seeds.get(i))))]
             answers = self._gather([i for i in indices if i not in died])
             retry = list(died)
             errors = []
@@ -315,7 +349,7 @@ class EnvWorkers:
                     continue
                 status, payload = answer
                 if status == "error":
-                    errors.append(payload)
+                    errors.append(env_fault(payload, index, assignments[index]))
                     continue
                 result[index] = payload
                 self._levels[index] = assignments[index]
@@ -381,11 +415,18 @@ class EnvWorkers:
         self._in_flight = None
         answers: dict[int, Any] = {i: _WorkerDied("the pipe closed") for i in died}
         answers.update(self._gather([i for i in indices if i not in died]))
+        faults = [
+            env_fault(answers[i][1], i, self._levels[i])
+            for i in indices
+            if not isinstance(answers[i], _WorkerDied) and answers[i][0] == "error"
+        ]
+        if faults:
+            raise faults[0]
         results = {}
         for index in indices:
             answer = answers[index]
-            if isinstance(answer, _WorkerDied) or answer[0] == "error":
-                reason = str(answer) if isinstance(answer, _WorkerDied) else repr(answer[1])
+            if isinstance(answer, _WorkerDied):
+                reason = str(answer)
                 self._restart(index)
                 info = {"level": self._levels[index], "failure": reason}
                 results[index] = StepResult(self._last_obs[index], 0.0, False, True, info, failed=True)

@@ -65,7 +65,7 @@ def measure(
 ) -> Throughput:
     """Time ``timed_steps`` of training after ``warmup_steps``, then the learner alone, then the
     workers alone; ``overrides`` are RainbowConfig fields (e.g. ``amp_bf16``)."""
-    config = get_preset(preset).replace(learning_starts_steps=warmup_steps, replay_capacity=50_000)
+    config = get_preset(preset).replace(learning_starts_transitions=warmup_steps, replay_capacity=50_000)
     config = config.replace(**(overrides or {}))
     split = load_split("sonic1-split1")
     agent = RainbowAgent(config, NUM_ACTIONS, device=device, seed=0)

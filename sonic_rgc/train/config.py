@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from rainbow.config import RainbowConfig
+from rainbow.config import RainbowConfig, get_preset
 from sonic_rgc.envs import EnvOptions
 from sonic_rgc.errors import ConfigError
 
@@ -36,8 +36,9 @@ class TrainConfig:
     retro when the split's game ROM is imported, else synthetic (the choice is printed and recorded)."""
     preset: str = "cpu"
     """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel`` or ``cpu``."""
-    rainbow: RainbowConfig = field(default_factory=RainbowConfig)
-    """The resolved Rainbow hyperparameters (the preset with any overrides applied)."""
+    rainbow: RainbowConfig | None = None
+    """The resolved Rainbow hyperparameters (the preset with any overrides applied); None takes the
+    ``preset``'s own, so a config built in Python trains with the preset it records."""
     env: EnvOptions = field(default_factory=EnvOptions)
     """Preprocessing options (backtracking, reward scale, sticky actions, time limit)."""
     total_steps: int = 200_000
@@ -74,6 +75,10 @@ class TrainConfig:
     training agent steps; episode returns are logged as they end."""
     heatmap_interval_steps: int = 25_000
     """Curriculum heat-map image in TensorBoard every this many training agent steps."""
+
+    def __post_init__(self) -> None:
+        if self.rainbow is None:
+            self.rainbow = get_preset(self.preset)
 
     def validate(self) -> TrainConfig:
         """Check ranges; raises ConfigError naming the option."""

@@ -1,19 +1,28 @@
-"""The trainer loop: curriculum rounds -> env workers -> staged replay episodes -> agent updates.
+"""The trainer loop: curriculum rounds -> env workers -> the replay -> agent updates.
 
 One iteration steps every busy worker once, in lockstep (so a seed gives the same run): training
-episodes act with the agent's exploration (noisy nets), curriculum evaluation episodes act greedily
-and never touch the replay. The agent's updates for one iteration's training steps run while the
-workers emulate the next iteration (``step_async`` / ``step_wait``), so learning and emulation
-overlap; the order of actions, transitions and updates is still fixed by the seed.
+episodes act with the agent's exploration (noisy nets; random actions until learning starts with
+``random_warmup``); curriculum evaluation episodes act greedily or under their own noise and never
+touch the replay. The agent's updates for one iteration's training steps run while the workers
+emulate the next iteration (``step_async`` / ``step_wait``), so learning and emulation overlap; the
+order of actions, transitions and updates is still fixed by the seed.
 
 A round runs its phases in order (pre-evaluation, training, post-evaluation), each phase's episodes
 in parallel across workers; non-sequential curricula (Joint, EPOpt) have several rounds in flight so
-no worker idles. When the curriculum may drop episodes (``selects_episodes``: EPOpt), training
-episodes are staged in the replay and committed or discarded as a whole when their round's training
-phase ends (the curriculum's ``select``); otherwise they write through as they are played. The
-agent's updates fall due per training agent step (``RainbowAgent.step``), so every curriculum has
-the same update schedule for the same budget; updates due while the replay holds less than a batch
-are skipped, so EPOpt, whose first batch enters the replay only when that batch ends, does fewer.
+no worker idles.
+
+Equal learning for every curriculum. Training transitions write through to the replay as they are
+played, except in a round the curriculum ``filters`` (EPOpt's adversarial batches): those episodes
+are staged (:mod:`sonic_rgc.train.staging`) and committed or dropped whole when the round's training
+phase ends (the curriculum's ``select``). The agent starts learning when the replay holds
+``learning_starts_transitions`` and from then on owes an update per ``update_period_steps`` training
+steps whatever the data rule, so every curriculum makes the same number of updates for a budget.
+
+Common random numbers for paired evaluations. The k-th pre- and post-evaluation episodes of a round
+share an env seed (the sticky actions' draws) and, for a noisy evaluation policy, a noise seed, and
+evaluation episodes act one at a time (a batch's composition cannot change their numerics). The
+updates due for a sequential round's training are made before its post-evaluation starts. So with no
+update in between, the paired difference of returns is exactly 0.
 
 Checkpoints are taken between rounds: when one is due the trainer stops issuing rounds, lets the
 rounds in flight finish (training goes on meanwhile), and saves with nothing in flight, so a resumed
@@ -32,9 +41,19 @@ import numpy as np
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.envs.vector import EnvWorkers, StepResult
 from sonic_rgc.levels import Level
+from sonic_rgc.train.staging import StagedEpisode
 
 PHASES = ("pre_eval", "train", "post_eval")
 """A round's phases, run in this order; a phase with no episodes is skipped."""
+
+_EVAL_SEED_STREAM = 0x455645
+"""Entropy word separating the evaluation episodes' seeds from every other stream of the run."""
+
+
+def evaluation_seed(base_seed: int, round_id: int, index: int) -> int:
+    """The env and noise seed of the ``index``-th evaluation episode of round ``round_id``: the same
+    before and after training, so the pair differs only by what was learned in between."""
+    return int(np.random.SeedSequence([base_seed, _EVAL_SEED_STREAM, round_id, index]).generate_state(1)[0])
 
 
 @dataclass
@@ -45,6 +64,8 @@ class Episode:
     phase: str
     index: int
     level: Level
+    seed: int | None = None
+    """Evaluation episodes: the env (and noise) seed shared by the k-th pre and post episode."""
 
     @property
     def is_train(self) -> bool:
@@ -69,15 +90,26 @@ class FinishedEpisode:
 class RoundRun:
     """Book-keeping of one round in flight: its current phase, queued episodes, returns and steps."""
 
-    def __init__(self, round_: Round, level_of: Callable[[Any], Level]) -> None:
+    def __init__(
+        self,
+        round_: Round,
+        level_of: Callable[[Any], Level],
+        *,
+        staged: bool,
+        learning_started: bool,
+        eval_seed: int,
+    ) -> None:
         self.round = round_
+        self.staged = staged
+        """The curriculum filters this round: its training episodes wait in StagedEpisodes."""
+        self.learning_started = learning_started
         self.tasks = {
             "pre_eval": round_.pre_eval_tasks,
             "train": round_.train_tasks,
             "post_eval": round_.post_eval_tasks,
         }
         self.returns: dict[str, list[float | None]] = {p: [None] * len(t) for p, t in self.tasks.items()}
-        self.handles: list[int | None] = [None] * len(round_.train_tasks)
+        self.staged_episodes: list[StagedEpisode | None] = [None] * len(round_.train_tasks)
         self.finished_train: list[FinishedEpisode] = []
         self.train_steps = 0
         self.eval_steps = 0
@@ -85,6 +117,7 @@ class RoundRun:
         self.running = 0
         self.phase_index = -1
         self._level_of = level_of
+        self._eval_seed = eval_seed
         self.advance()
 
     @property
@@ -103,7 +136,13 @@ class RoundRun:
         if self.phase is not None:
             rid = self.round.round_id
             self.pending.extend(
-                Episode(rid, self.phase, i, self._level_of(task))
+                Episode(
+                    rid,
+                    self.phase,
+                    i,
+                    self._level_of(task),
+                    None if self.phase == "train" else evaluation_seed(self._eval_seed, rid, i),
+                )
                 for i, task in enumerate(self.tasks[self.phase])
             )
 
@@ -121,6 +160,7 @@ class RoundRun:
             post_eval_returns=done("post_eval"),
             train_steps=self.train_steps,
             eval_steps=self.eval_steps,
+            learning_started=self.learning_started,
         )
 
 
@@ -132,19 +172,33 @@ class Slot:
     round_run: RoundRun | None = None
     obs: np.ndarray | None = None
     handle: int | None = None
+    """A write-through training episode's replay handle."""
+    staged: StagedEpisode | None = None
+    """A staged training episode's transitions."""
+    noise: Any = None
+    """A noisy evaluation episode's own noise generator."""
     steps: int = 0
 
 
 @dataclass
 class Counters:
-    """Counters saved in checkpoints (all agent steps, summed over environments)."""
+    """Counters saved in checkpoints (agent steps are summed over environments)."""
 
     train_steps: int = 0
     eval_steps: int = 0
     train_episodes: int = 0
     eval_episodes: int = 0
     failed_episodes: int = 0
+    """Episodes lost to a worker that died or hung (each was played again)."""
+    worker_restarts: int = 0
+    """Env worker processes restarted after dying or hanging."""
     rounds: int = 0
+    transitions_written: int = 0
+    """Training transitions written through to the replay as they were played."""
+    transitions_committed: int = 0
+    """Staged training transitions that the curriculum's select let into the replay."""
+    transitions_discarded: int = 0
+    """Staged training transitions that never entered the replay (not selected, or cut off)."""
 
     def budget_steps(self, charge_eval_steps: bool) -> int:
         return self.train_steps + (self.eval_steps if charge_eval_steps else 0)
@@ -177,6 +231,7 @@ class TrainingLoop:
         hooks: LoopHooks,
         eval_max_steps: int = 0,
         eval_greedy: bool = True,
+        eval_seed: int = 0,
     ) -> None:
         self.agent = agent
         self.replay = agent.replay
@@ -189,12 +244,12 @@ class TrainingLoop:
         self.hooks = hooks
         self.eval_max_steps = eval_max_steps
         self.eval_greedy = eval_greedy
+        self.eval_seed = eval_seed
         self.slots = [Slot() for _ in range(workers.num_envs)]
         self.rounds: list[RoundRun] = []
         self.draining = False
         self._pending_train_steps = 0
-        self.staged = curriculum.selects_episodes
-        """Stage training episodes until their round's ``select`` (EPOpt); else write through."""
+        self._restarts_seen = workers.restarts
 
     # --- budget ----------------------------------------------------------------------------------
     def remaining_steps(self) -> int:
@@ -214,13 +269,21 @@ class TrainingLoop:
             if run.pending:
                 return run.pending.popleft(), run
         if self._may_start_round():
-            run = RoundRun(self.curriculum.next_round(self.progress()), self.level_of)
+            round_ = self.curriculum.next_round(self.progress())
+            run = RoundRun(
+                round_,
+                self.level_of,
+                staged=self.curriculum.filters(round_),
+                learning_started=self.agent.learning_started,
+                eval_seed=self.eval_seed,
+            )
             self.rounds.append(run)
             return run.pending.popleft(), run
         return None
 
     def _fill_free_slots(self) -> None:
         assignments: dict[int, Level] = {}
+        seeds: dict[int, int] = {}
         for index, slot in enumerate(self.slots):
             if slot.episode is not None:
                 continue
@@ -230,20 +293,41 @@ class TrainingLoop:
             slot.episode, slot.round_run = nxt
             slot.round_run.running += 1
             assignments[index] = slot.episode.level
+            if slot.episode.seed is not None:
+                seeds[index] = slot.episode.seed
         if not assignments:
             return
-        for index, obs in self.workers.reset(assignments).items():
+        for index, obs in self.workers.reset(assignments, seeds).items():
             slot = self.slots[index]
             slot.obs, slot.steps = obs, 0
-            if slot.episode.is_train:
-                slot.handle = self.replay.start_episode(obs, staged=self.staged)
+            if not slot.episode.is_train:
+                if not self.eval_greedy:
+                    slot.noise = self.agent.noise_stream(slot.episode.seed)
+            elif slot.round_run.staged:
+                slot.staged = StagedEpisode(obs)
+            else:
+                slot.handle = self.replay.start_episode(obs)
+        self._count_restarts()
 
     # --- one iteration --------------------------------------------------------------------------
-    def _actions(self, indices: list[int], greedy: bool) -> dict[int, int]:
+    def _train_actions(self, indices: list[int]) -> dict[int, int]:
         if not indices:
             return {}
         batch = np.stack([self.slots[i].obs for i in indices])
-        return dict(zip(indices, (int(a) for a in self.agent.act(batch, greedy=greedy)), strict=True))
+        return dict(zip(indices, (int(a) for a in self.agent.act(batch)), strict=True))
+
+    def _eval_actions(self, indices: list[int]) -> dict[int, int]:
+        """One forward pass per evaluation episode, so that its actions depend on nothing but its
+        observations, the weights and its own noise (common random numbers)."""
+        actions = {}
+        for i in indices:
+            slot = self.slots[i]
+            obs = slot.obs[None]
+            if slot.noise is None:
+                actions[i] = int(self.agent.act(obs, greedy=True)[0])
+            else:
+                actions[i] = int(self.agent.act_noisy(obs, slot.noise)[0])
+        return actions
 
     def _iterate(self) -> None:
         busy = [i for i, s in enumerate(self.slots) if s.episode is not None]
@@ -254,23 +338,29 @@ class TrainingLoop:
             evals = evals[: max(0, remaining)]
             remaining -= len(evals)
         train = train[: max(0, remaining)]
-        actions = {**self._actions(train, greedy=False), **self._actions(evals, greedy=self.eval_greedy)}
+        actions = {**self._train_actions(train), **self._eval_actions(evals)}
         if not actions:
             return
         self.workers.step_async(actions)
         self._learn_pending()
         results = self.workers.step_wait()
+        self._pending_train_steps = len(train)
         for index in sorted(results):
             self._handle_result(index, actions[index], results[index])
-        self._pending_train_steps = len(train)
+        self._count_restarts()
 
     def _learn_pending(self) -> None:
-        """The agent's updates for the training steps of the previous iteration (run while the
-        workers emulate the current one, so learning and env stepping overlap)."""
+        """The agent's updates for the training steps of the last iteration (run while the workers
+        emulate the current one, so learning and env stepping overlap)."""
         if self._pending_train_steps:
-            metrics = self.agent.step(self._pending_train_steps)
-            self.hooks.on_iteration(self._pending_train_steps, metrics)
-            self._pending_train_steps = 0
+            steps, self._pending_train_steps = self._pending_train_steps, 0
+            metrics = self.agent.learn_on_schedule(steps)
+            self.hooks.on_iteration(steps, metrics)
+
+    def _count_restarts(self) -> None:
+        restarts = self.workers.restarts
+        self.counters.worker_restarts += restarts - self._restarts_seen
+        self._restarts_seen = restarts
 
     def _handle_result(self, index: int, action: int, result: StepResult) -> None:
         slot = self.slots[index]
@@ -285,10 +375,14 @@ class TrainingLoop:
         if result.failed:
             self._retry(slot)
             return
-        if episode.is_train:
-            self.replay.add(
-                slot.handle, action, result.reward, result.obs, result.terminated, result.truncated
-            )
+        if slot.staged is not None:
+            slot.staged.add(action, result.reward, result.obs, result.terminated, result.truncated)
+        elif slot.handle is not None:
+            r = result
+            self.replay.add(slot.handle, action, r.reward, r.obs, r.terminated, r.truncated)
+            self.counters.transitions_written += 1
+            if result.done:
+                slot.handle = None
         slot.obs = result.obs
         if result.done:
             self._finish(slot, result.info)
@@ -299,15 +393,20 @@ class TrainingLoop:
     def _retry(self, slot: Slot) -> None:
         """A worker died mid-episode: drop what it gathered (a write-through episode keeps the
         transitions it already wrote) and run that episode again."""
-        if slot.handle is not None:
-            self.replay.discard(slot.handle)
+        self._drop_episode_data(slot)
         self.counters.failed_episodes += 1
         slot.round_run.pending.appendleft(slot.episode)
         slot.round_run.running -= 1
         self._clear(slot)
 
+    def _drop_episode_data(self, slot: Slot) -> None:
+        if slot.handle is not None:
+            self.replay.discard(slot.handle)
+        if slot.staged is not None:
+            self.counters.transitions_discarded += len(slot.staged)
+
     def _clear(self, slot: Slot) -> None:
-        slot.episode = slot.round_run = slot.obs = slot.handle = None
+        slot.episode = slot.round_run = slot.obs = slot.handle = slot.staged = slot.noise = None
         slot.steps = 0
 
     def _finish(self, slot: Slot, info: dict[str, Any]) -> None:
@@ -323,7 +422,7 @@ class TrainingLoop:
         run.returns[episode.phase][episode.index] = finished.contest_return
         run.running -= 1
         if episode.is_train:
-            run.handles[episode.index] = slot.handle
+            run.staged_episodes[episode.index] = slot.staged
             run.finished_train.append(finished)
             self.counters.train_episodes += 1
         else:
@@ -334,6 +433,8 @@ class TrainingLoop:
             return
         if run.phase == "train":
             self._commit_round(run)
+            if self.curriculum.sequential:
+                self._learn_pending()  # every update of this training phase before the post-evaluation
         run.advance()
         if run.finished:
             self._observe(run)
@@ -341,12 +442,17 @@ class TrainingLoop:
     def _commit_round(self, run: RoundRun) -> None:
         """The round's training episodes are all done: the curriculum says which enter the replay."""
         keep = self.curriculum.select(run.round, [float(r) for r in run.returns["train"]])
-        for index, (handle, kept) in enumerate(zip(run.handles, keep, strict=True)):
-            if self.staged:
-                (self.replay.commit if kept else self.replay.discard)(handle)
-            elif not kept:
-                raise RuntimeError(f"{self.curriculum.name} dropped an episode but does not stage them")
-            run.handles[index] = None
+        if not run.staged and not all(keep):
+            raise RuntimeError(f"{self.curriculum.name} dropped episodes of a round it does not filter")
+        for index, kept in enumerate(keep):
+            staged = run.staged_episodes[index]
+            if staged is None:
+                continue
+            if kept:
+                self.counters.transitions_committed += staged.write_to(self.replay)
+            else:
+                self.counters.transitions_discarded += len(staged)
+            run.staged_episodes[index] = None
         for finished in sorted(run.finished_train, key=lambda f: f.step):
             finished.kept = bool(keep[finished.episode.index])
             self.hooks.on_episode(finished)
@@ -364,12 +470,11 @@ class TrainingLoop:
         """End of budget: drop staged training episodes of rounds that did not finish (what a
         write-through episode already wrote stays; its incomplete n-step windows are dropped)."""
         for run in self.rounds:
-            for handle in run.handles:
-                if handle is not None and self.staged:
-                    self.replay.discard(handle)
+            for staged in run.staged_episodes:
+                if staged is not None:
+                    self.counters.transitions_discarded += len(staged)
         for slot in self.slots:
-            if slot.handle is not None:
-                self.replay.discard(slot.handle)
+            self._drop_episode_data(slot)
             self._clear(slot)
         self.rounds.clear()
 

@@ -10,6 +10,7 @@ Layout::
     tb/                TensorBoard event files
     checkpoints/       step_<N>.pt (periodic), final.pt; written atomically
     DONE               written last, when the run reached its budget
+    env_fault.txt      the environment's traceback, when an error inside an env stopped the run
     eval/, figures/    what evaluate.py and figure6.py write by default
     sweep.log          the sweep's log of the run's commands (only in a sweep)
     .sonic-rgc.lock    the lock of the process writing the run (see :func:`claim_run_dir`)
@@ -108,6 +109,11 @@ class RunDir:
     @property
     def done_marker(self) -> Path:
         return self.root / "DONE"
+
+    @property
+    def env_fault(self) -> Path:
+        """The traceback of the environment error that stopped the run, if one did."""
+        return self.root / "env_fault.txt"
 
     @property
     def final_checkpoint(self) -> Path:

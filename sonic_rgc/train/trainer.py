@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import json
 import os
 import shutil
 import sys
@@ -27,7 +28,8 @@ from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, ConfigError, RomNotFoundError
+from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError
+from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
 from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
@@ -65,8 +67,13 @@ def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
 
 def seeds_for(seed: int) -> dict[str, int]:
     """Independent sub-seeds of the run seed, one per consumer."""
-    agent, curriculum, workers = np.random.SeedSequence(seed).generate_state(3)
-    return {"agent": int(agent), "curriculum": int(curriculum), "workers": int(workers)}
+    agent, curriculum, workers, evaluation = np.random.SeedSequence(seed).generate_state(4)
+    return {
+        "agent": int(agent),
+        "curriculum": int(curriculum),
+        "workers": int(workers),
+        "evaluation": int(evaluation),
+    }
 
 
 def level_task_space(split: Split) -> TaskSpace:
@@ -109,6 +116,7 @@ class Run:
             config.rainbow, NUM_ACTIONS, obs_shape, device=self.device, seed=seeds["agent"]
         )
         self.worker_seed = seeds["workers"]
+        self.eval_seed = seeds["evaluation"]
         self.counters = Counters()
         self.next_checkpoint_step = config.checkpoint_interval_steps
         self.elapsed_s = 0.0
@@ -230,8 +238,9 @@ class Run:
         w.add_scalar("perf/frames_per_s", rate * self.config.env.frames_per_step, step)
         w.add_scalar("steps/eval_steps", self.counters.eval_steps, step)
         w.add_scalar("steps/frames", step * self.config.env.frames_per_step, step)
-        w.add_scalar("replay/size", len(self.agent.replay), step)
-        w.add_scalar("agent/updates", self.agent.updates, step)
+        for key, value in self.learning_summary().items():
+            if value is not None:
+                w.add_scalar(f"learning/{key}", value, step)
         for key in sorted({k for m in self._metrics for k in m}):
             values = [m[key] for m in self._metrics if key in m]
             w.add_scalar(f"loss/{key}", float(np.mean(values)), step)
@@ -291,6 +300,36 @@ class Run:
             old.unlink(missing_ok=True)
         return path
 
+    def learning_summary(self) -> dict[str, int | None]:
+        """How much learning the run got and from what data: the figures that show two curricula had
+        equal learning (TensorBoard ``learning/*``, ``metadata.json``'s ``learning``, the done line)."""
+        c, agent = self.counters, self.agent
+        return {
+            "updates": agent.updates,
+            "updates_owed": agent.updates_owed,
+            "learning_start_step": agent.learning_start_step,
+            "learning_start_replay_size": agent.learning_start_replay_size,
+            "transitions_written": c.transitions_written,
+            "transitions_committed": c.transitions_committed,
+            "transitions_discarded": c.transitions_discarded,
+            "replay_size": len(agent.replay),
+            "worker_restarts": c.worker_restarts,
+            "failed_episodes": c.failed_episodes,
+        }
+
+    def _write_learning_metadata(self) -> None:
+        metadata = json.loads(self.run.metadata.read_text(encoding="utf-8"))
+        metadata["learning"] = self.learning_summary()
+        atomic_write_json(self.run.metadata, metadata)
+
+    def _record_fault(self, fault: EnvFault) -> EnvFault:
+        """Keep the environment's traceback in the run directory and point the one-line error at it."""
+        details = getattr(fault, "worker_traceback", None)
+        if not details:
+            return fault
+        atomic_write_text(self.run.env_fault, details)
+        return EnvFault(f"{fault} (its traceback is in {self.run.env_fault})")
+
     def _since_start(self) -> float:
         return time.perf_counter() - self._started
 
@@ -312,6 +351,7 @@ class Run:
                     charge_eval_steps=self.config.charge_eval_steps,
                     eval_max_steps=self.config.eval_max_steps,
                     eval_greedy=self.config.eval_policy == "greedy",
+                    eval_seed=self.eval_seed,
                     level_of=lambda task: task["level"],
                     hooks=LoopHooks(
                         on_episode=self.on_episode,
@@ -321,7 +361,10 @@ class Run:
                         on_round=self.on_round,
                     ),
                 )
-                loop.run()
+                try:
+                    loop.run()
+                except EnvFault as fault:
+                    raise self._record_fault(fault) from None
             step = self.counters.train_steps
             # on_iteration may have logged this very step already; log the final values once (but do
             # log them when a resume began at this step: TensorBoard's purge_step dropped them)
@@ -330,13 +373,18 @@ class Run:
             if self._last_heat_step != step or step == heat_from:
                 self._log_heatmap(step)
             self.save(final=True)
+            self._write_learning_metadata()
             self.run.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
         finally:
             self.close_outputs()
+        c, learned = self.counters, self.learning_summary()
         self.say(
-            f"done: {self.counters.train_steps} training steps, {self.counters.eval_steps} evaluation "
-            f"steps, {self.counters.train_episodes} training episodes, {self.agent.updates} updates "
-            f"-> {self.run.root}"
+            f"done: {c.train_steps} training steps, {c.eval_steps} evaluation steps, "
+            f"{c.train_episodes} training episodes, {learned['updates']} updates (learning from replay "
+            f"size {learned['learning_start_replay_size']}), transitions {c.transitions_written} "
+            f"written / {c.transitions_committed} committed / {c.transitions_discarded} discarded, "
+            f"replay {learned['replay_size']}, {c.worker_restarts} worker restarts, "
+            f"{c.failed_episodes} failed episodes -> {self.run.root}"
         )
 
 
