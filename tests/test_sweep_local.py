@@ -18,6 +18,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from sonic_rgc.fsutil import LOCK_FILE
+
 REPO = Path(__file__).resolve().parents[1]
 SWEEP = [sys.executable, str(REPO / "scripts" / "sweep.py")]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
@@ -145,8 +147,20 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
+    sweep_dir = tmp_path / "sweep"
     try:
         deadline = time.monotonic() + 240
+        lock = sweep_dir / LOCK_FILE
+        while time.monotonic() < deadline and proc.poll() is None:
+            if lock.exists() and lock.read_text().strip() == str(proc.pid):
+                break
+            time.sleep(0.05)
+        second = run(cmd)  # the same command again while the first still trains: refused at once
+        assert second.returncode == 2, second.stdout + second.stderr
+        assert second.stderr.splitlines() == [
+            f"error: sweep directory {sweep_dir} is in use by process {proc.pid} (it holds {lock}); wait "
+            f"for it to finish or stop it (kill {proc.pid}), then run the command again"
+        ]
         while time.monotonic() < deadline and proc.poll() is None:
             if any(list(r.glob("checkpoints/step_*.pt")) and not (r / "DONE").exists() for r in runs):
                 break
@@ -167,7 +181,8 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
         check_done_run(run_dir, 400)
     for run_dir in interrupted:
         log = (run_dir / "sweep.log").read_text()
-        assert "--resume" in log
+        commands = [line for line in log.splitlines() if "$ " in line and "sonic_rgc.cli.train" in line]
+        assert "--run-dir" in commands[0] and "--resume" in commands[-1], "the first attempt's log is gone"
         if "resuming from" in log:  # killed after its first checkpoint: no episode recorded twice
             episodes = rows(run_dir / "episodes.csv")
             keys = [(e["round"], e["kind"], e["index"]) for e in episodes]

@@ -230,22 +230,17 @@ def test_commands_and_thread_counts(tmp_path: Path) -> None:
     ]
 
 
-def test_the_log_waits_for_the_trainer_to_create_the_run_directory(tmp_path: Path) -> None:
+def test_the_log_is_appended_to_never_overwritten(tmp_path: Path) -> None:
     root = tmp_path / "run"
-    root.mkdir()
-    (root / "sweep.log").write_text("earlier attempt\n")
-    log = RunLog(root, hold=True)
-    log.write("starting\n")
-    (root / "sweep.log").unlink()  # what the trainer's --force does
-    (root / "config.json").write_text("{}")
-    log.write("training\n")
+    log = RunLog(root)
+    log.write("attempt 1: training\n")  # the run directory does not exist yet: the log creates it
     log.close()
-    assert (root / "sweep.log").read_text() == "earlier attempt\nstarting\ntraining\n"
-    again = RunLog(root, hold=False)
+    again = RunLog(root)
+    again.write("attempt 2: --resume\n")
     again.write("evaluating\n")
     again.close()
-    assert (root / "sweep.log").read_text().endswith("training\nevaluating\n")
-    assert list(again.tail) == ["evaluating"]
+    assert (root / "sweep.log").read_text() == "attempt 1: training\nattempt 2: --resume\nevaluating\n"
+    assert list(again.tail) == ["attempt 2: --resume", "evaluating"]
 
 
 def test_cli_errors_are_one_line(tmp_path: Path) -> None:
@@ -258,3 +253,35 @@ def test_cli_errors_are_one_line(tmp_path: Path) -> None:
     assert result.returncode == 2, result.stderr
     assert "unknown curriculum 'bogus'" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_sweep_paths_that_cannot_be_used_are_one_line(tmp_path: Path) -> None:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    binary_split = tmp_path / "binary.csv"
+    binary_split.write_bytes(bytes(range(256)) * 4)
+    (tmp_path / "a-file").write_text("not a folder")
+    binary_plan = tmp_path / "binary-plan"
+    binary_plan.mkdir()
+    (binary_plan / "sweep.json").write_bytes(bytes(range(128, 256)))
+    cases = [
+        ("s", ["--splits", str(binary_split)], "binary.csv is not a text CSV file"),
+        (str(binary_plan), [], "sweep.json is corrupt ('utf-8' codec can't decode"),
+        (str(binary_plan), ["--dry-run"], "sweep.json is corrupt"),
+        ("/proc/sonic-rgc-test", [], "cannot create sweep directory /proc/sonic-rgc-test"),
+        (f"{tmp_path}/a-file/sweep", [], "a-file exists and is not a folder"),
+        (f"{tmp_path}/a-file", [], "a-file exists and is not a folder"),
+        (f"{tmp_path}/a-file", ["--dry-run"], "a-file exists and is not a folder"),
+    ]
+    for sweep_dir, extra, message in cases:
+        args = extra if "--splits" in extra else ["--splits", "sonic1-split1", *extra]
+        result = subprocess.run(
+            [sys.executable, str(REPO / "scripts" / "sweep.py"), sweep_dir, *args,
+             "--curricula", "joint", "--seeds", "0"],
+            capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path,
+        )  # fmt: skip
+        assert result.returncode == 2, (sweep_dir, extra, result.stderr)
+        assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1, (
+            result.stderr
+        )
+        assert result.stderr.startswith("error: ") and message in result.stderr, result.stderr
+    assert not (tmp_path / "s").exists(), "a refused sweep created its directory"

@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from sonic_rgc.errors import SonicRgcError
+from sonic_rgc.fsutil import DirLock, ensure_dir
 from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
 from sonic_rgc.sweep.status import DiskState, RunStatus, StatusFile, disk_state
@@ -57,15 +58,28 @@ def describe(plan: SweepPlan, tasks: list[RunTask]) -> str:
 
 
 def run_sweep(config: SweepConfig) -> SweepOutcome:
-    """Execute (or with dry_run describe) the sweep ``config`` describes."""
+    """Execute (or with dry_run describe) the sweep ``config`` describes.
+
+    One process at a time drives a sweep directory: the driver holds its lock (an flock, released on
+    any exit) from before it reads ``sweep.json`` until the last run is reported, so a second
+    invocation stops at once, naming this one's PID, instead of resuming runs this one is training.
+    """
     sweep_dir = Path(config.out_dir).resolve()
-    plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
-    threads = torch_threads(config, plan)
-    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.runs]
     if config.dry_run:
+        plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
+        tasks = [RunTask(sweep_dir, plan, run, torch_threads(config, plan)) for run in plan.runs]
         print(describe(plan, tasks))
         return SweepOutcome(sweep_dir, plan, [])
-    (sweep_dir / "runs").mkdir(parents=True, exist_ok=True)
+    plan = build_plan(config)  # a bad command creates nothing
+    ensure_dir(sweep_dir, "sweep directory")
+    with DirLock(sweep_dir, "sweep directory"):
+        return _run_locked(config, sweep_dir, reconcile(read_plan(sweep_dir), plan, sweep_dir))
+
+
+def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepOutcome:
+    threads = torch_threads(config, plan)
+    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.runs]
+    ensure_dir(sweep_dir / "runs", "sweep directory")
     write_plan(sweep_dir, plan)
     status = StatusFile(sweep_dir, plan)
     status.write()

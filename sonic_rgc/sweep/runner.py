@@ -20,6 +20,7 @@ from typing import IO
 import sonic_rgc
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan
 from sonic_rgc.sweep.status import DiskState, EvalJob, disk_state, eval_jobs
+from sonic_rgc.train.rundir import RunDir
 
 TAIL_LINES = 20
 """Lines of a failed run's log kept in status.json."""
@@ -63,42 +64,31 @@ def subprocess_env(torch_threads: int | None) -> dict[str, str]:
 
 
 class RunLog:
-    """Appends to ``runs/<name>/sweep.log``, keeping the last lines for the error report.
+    """Appends to ``runs/<name>/sweep.log`` (never overwrites it: each attempt's commands and output
+    follow the earlier ones), keeping the last lines for the error report.
 
-    A fresh trainer refuses a non-empty run directory (and ``--force`` wipes it), so while ``hold`` is
-    set the text is kept in memory until the trainer has written ``config.json``.
+    The trainer treats a folder holding only this log (and the lock) as empty, and ``--force`` keeps
+    it, so the log can be open before the trainer creates the run.
     """
 
-    def __init__(self, root: Path, *, hold: bool) -> None:
+    def __init__(self, root: Path) -> None:
         self.root = root
-        self.path = root / "sweep.log"
+        self.path = RunDir(root).sweep_log
         self.tail: collections.deque[str] = collections.deque(maxlen=TAIL_LINES)
-        self.pending: list[str] = []
         self.file: IO[str] | None = None
-        self.hold = hold
-        if hold and self.path.exists():
-            self.pending.append(self.path.read_text(encoding="utf-8", errors="replace"))
 
     def write(self, text: str) -> None:
         self.tail.extend(text.splitlines())
-        if self.file is None and self.hold and not (self.root / "config.json").exists():
-            self.pending.append(text)
-            return
-        self._open().write(text)
-
-    def _open(self) -> IO[str]:
         if self.file is None:
             self.root.mkdir(parents=True, exist_ok=True)
             # line-buffered: a sweep killed mid-run keeps its log up to the last line
-            self.file = open(self.path, "w" if self.hold else "a", buffering=1, encoding="utf-8")  # noqa: SIM115
-            self.file.write("".join(self.pending))
-            self.pending.clear()
-        return self.file
+            self.file = open(self.path, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
+        self.file.write(text)
 
     def close(self) -> None:
-        """Write out anything held back, then close."""
-        self._open().close()
-        self.file = None
+        if self.file is not None:
+            self.file.close()
+            self.file = None
 
 
 def train_command(task: RunTask, state: DiskState) -> list[str]:
@@ -154,7 +144,7 @@ def execute_run(task: RunTask) -> RunResult:
     if state is DiskState.DONE:
         return RunResult(name, "done", 0.0, skipped=True)
     env = subprocess_env(task.torch_threads)
-    log = RunLog(root, hold=state in (DiskState.NEW, DiskState.EMPTY))
+    log = RunLog(root)
     error = None
     try:
         if state is not DiskState.TRAINED and _call(train_command(task, state), log, task.sweep_dir, env):

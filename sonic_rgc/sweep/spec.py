@@ -18,8 +18,8 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from sonic_rgc.curricula.registry import CURRICULA, make_options
-from sonic_rgc.errors import ConfigError, SonicRgcError
-from sonic_rgc.fsutil import atomic_write_json
+from sonic_rgc.errors import ConfigError, PathError, SonicRgcError
+from sonic_rgc.fsutil import atomic_write_json, os_reason
 from sonic_rgc.levels import load_split
 
 Launcher = Literal["local", "ray"]
@@ -338,13 +338,24 @@ def plan_from_dict(data: dict[str, Any]) -> SweepPlan:
 
 def read_plan(sweep_dir: Path) -> SweepPlan | None:
     """The plan saved in ``sweep_dir``, or None when there is none yet."""
-    path = Path(sweep_dir) / SWEEP_JSON
+    root = Path(sweep_dir)
+    path = root / SWEEP_JSON
+    if root.exists() and not root.is_dir():
+        raise PathError(f"sweep directory {root} exists and is not a folder (a file?); give a folder path")
     try:
-        return plan_from_dict(json.loads(path.read_text(encoding="utf-8")))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         return None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path} is corrupt ({exc}); delete it to start the sweep over") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(
+            f"{path} is corrupt ({str(exc).splitlines()[0][:160]}); delete it to start the sweep over, "
+            "or choose another sweep directory"
+        ) from None
+    except OSError as exc:
+        raise PathError(f"cannot read {path}: {os_reason(exc)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} holds a JSON {type(data).__name__}, not a sonic-rgc sweep plan")
+    return plan_from_dict(data)
 
 
 def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> SweepPlan:
