@@ -1,15 +1,19 @@
 """The sweep CLI with ``--launcher ray``: a real local Ray cluster started by the launcher, each run a
-Ray task driving real train/evaluate subprocesses."""
+Ray task driving real train/evaluate subprocesses, and every socket of that cluster on loopback."""
 
 from __future__ import annotations
 
 import csv
+import ipaddress
 import json
 import os
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import psutil
 import pytest
 import torch
 
@@ -23,6 +27,42 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
 def rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="", encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
+
+
+def is_loopback(address: str) -> bool:
+    ip = ipaddress.ip_address(address)
+    mapped = getattr(ip, "ipv4_mapped", None)  # ::ffff:127.0.0.1, how a dual-stack socket shows it
+    return (mapped or ip).is_loopback
+
+
+def listening_sockets_while_running(proc: subprocess.Popen, timeout: float) -> set[tuple[str, str]]:
+    """(process name, local address) of every TCP socket listening, or UDP socket bound, in ``proc`` and
+    its descendants (the Ray servers and workers the sweep starts), sampled until ``proc`` exits."""
+    seen: set[tuple[str, str]] = set()
+    root = psutil.Process(proc.pid)
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            family = [root, *root.children(recursive=True)]
+        except psutil.NoSuchProcess:
+            break
+        for process in family:
+            try:
+                name = Path(process.cmdline()[0]).name if process.cmdline() else process.name()
+                for conn in process.net_connections(kind="inet"):
+                    tcp_server = conn.type == socket.SOCK_STREAM and conn.status == psutil.CONN_LISTEN
+                    udp_bound = conn.type == socket.SOCK_DGRAM and conn.laddr and not conn.raddr
+                    if tcp_server or udp_bound:
+                        seen.add((name, conn.laddr.ip))
+            except (psutil.NoSuchProcess, psutil.ZombieProcess, psutil.AccessDenied):
+                continue
+        time.sleep(0.2)
+    return seen
+
+
+def test_the_socket_check_tells_loopback_from_the_network() -> None:
+    assert all(map(is_loopback, ["127.0.0.1", "::1", "::ffff:127.0.0.1"]))
+    assert not any(map(is_loopback, ["0.0.0.0", "::", "192.0.2.2", "::ffff:10.0.0.1"]))
 
 
 def test_missing_ray_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -54,8 +94,22 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
         "--eval-args=--time-limit-steps 50 --num-envs 1",
         "--launcher", "ray", "--max-parallel", "2", "--cpus-per-run", "1",
     ]  # fmt: skip
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=400, cwd=tmp_path, env=ENV)
+    with open(tmp_path / "out.txt", "w+") as out, open(tmp_path / "err.txt", "w+") as err:
+        sweep = subprocess.Popen(cmd, stdout=out, stderr=err, text=True, cwd=tmp_path, env=ENV)
+        try:
+            sockets = listening_sockets_while_running(sweep, timeout=400)
+        finally:
+            if sweep.poll() is None:
+                sweep.kill()
+            sweep.wait()
+        out.seek(0)
+        err.seek(0)
+        result = subprocess.CompletedProcess(cmd, sweep.returncode, out.read(), err.read())
     assert result.returncode == 0, result.stdout + result.stderr
+    servers = {name for name, _ in sockets}
+    assert {"gcs_server", "raylet"} <= servers, f"the Ray processes were not seen listening: {sockets}"
+    exposed = sorted((name, address) for name, address in sockets if not is_loopback(address))
+    assert not exposed, f"the local Ray cluster listens beyond the loopback interface: {exposed}"
     status = json.loads((sweep_dir / "status.json").read_text())
     assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
     assert [r["name"] for r in json.loads((sweep_dir / "sweep.json").read_text())["runs"]] == list(

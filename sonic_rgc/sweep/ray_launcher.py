@@ -4,6 +4,14 @@ Each task executes :func:`sonic_rgc.sweep.runner.execute_run` on the worker node
 the sweep directory must be on a file system every node sees at the same path (and so must the
 repository, when sonic-rgc is not installed on the nodes: the tasks get its folder on PYTHONPATH).
 The driver (this process) gathers the results as they finish and keeps status.json.
+
+A local cluster started here listens on the loopback interface only: an unauthenticated Ray cluster
+reachable from the network runs any job sent to it. Ray binds its servers (GCS, raylet, workers,
+runtime-env agent) to the node's IP, and on Linux it resolves even 127.0.0.1 to the machine's network
+address unless its switch for single-machine clusters (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, what Ray
+does on macOS and Windows) is off; :func:`launch_ray` sets it for the cluster it starts and refuses to go
+on if the node still came up on another address. Joining a cluster (``address``) uses that cluster as
+its operator configured it.
 """
 
 from __future__ import annotations
@@ -34,6 +42,47 @@ def worker_env() -> dict[str, str]:
     return {"PYTHONPATH": path}
 
 
+LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+"""Ray's switch for multi-machine clusters; "0" makes the node use 127.0.0.1 (Ray reads it at import)."""
+
+
+def start_local_cluster(*, num_cpus: int, runtime_env: dict[str, object]) -> ModuleType:
+    """``ray.init`` a single-machine cluster whose every server listens on 127.0.0.1; returns ``ray``.
+
+    The switch is in the environment before Ray is imported (the servers Ray spawns inherit it) and is
+    also applied to an already imported Ray; a node that still reports another address is shut down
+    with an error rather than left reachable from the network.
+    """
+    previous = os.environ.get(LOCAL_ONLY_ENV)
+    os.environ[LOCAL_ONLY_ENV] = "0"
+    try:
+        ray = import_ray()
+        constants = importlib.import_module("ray._private.ray_constants")
+        constants.ENABLE_RAY_CLUSTER = False  # read at call time by Ray's node-IP lookup
+        ray.init(
+            num_cpus=num_cpus,
+            include_dashboard=False,
+            dashboard_host="127.0.0.1",
+            runtime_env=runtime_env,
+            log_to_driver=False,
+        )
+    finally:
+        if previous is None:
+            os.environ.pop(LOCAL_ONLY_ENV, None)
+        else:
+            os.environ[LOCAL_ONLY_ENV] = previous
+    node_ip = ray.util.get_node_ip_address()
+    if node_ip != "127.0.0.1":
+        ray.shutdown()
+        raise SonicRgcError(
+            f"the local Ray cluster came up on {node_ip}, not on 127.0.0.1 only (this Ray version, "
+            f"{getattr(ray, '__version__', '?')}, ignores {LOCAL_ONLY_ENV}=0), so it was shut down rather "
+            "than left reachable from the network; use --launcher local, or start a cluster you have "
+            "secured yourself and pass --ray-address"
+        )
+    return ray
+
+
 def launch_ray(
     tasks: Sequence[RunTask],
     *,
@@ -48,17 +97,12 @@ def launch_ray(
     ``address`` None starts a local cluster of ``max_parallel * cpus_per_run`` CPUs (so at most
     ``max_parallel`` runs at once); otherwise the cluster at ``address`` decides how many run at once.
     """
-    ray = import_ray()
     runtime_env = {"env_vars": worker_env()}
     try:
         if address is None:
-            ray.init(
-                num_cpus=max_parallel * cpus_per_run,
-                include_dashboard=False,
-                runtime_env=runtime_env,
-                log_to_driver=False,
-            )
+            ray = start_local_cluster(num_cpus=max_parallel * cpus_per_run, runtime_env=runtime_env)
         else:
+            ray = import_ray()
             ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as exc:
         where = f"connect to the Ray cluster at {address!r}" if address else "start a local Ray cluster"
