@@ -36,9 +36,11 @@ class TrainArgs(TrainConfig):
     run_dir: Path | None = None
     """Run directory (default runs/<split>-<curriculum>-s<seed>)."""
     resume: Path | None = None
-    """Continue the run in this directory from its newest checkpoint (other options are ignored)."""
+    """Continue the run in this directory from its newest checkpoint (other options are ignored); a
+    damaged newest checkpoint is named: delete it and the run continues from the one before."""
     force: bool = False
-    """Overwrite an existing run directory."""
+    """Replace an existing run directory: only one holding nothing but a run's files (never ., the
+    checkout, a folder above them, or a symbolic link; anything else is refused, nothing deleted)."""
     quiet: bool = False
     """No progress bar (it is also off when stderr is not a terminal)."""
 
