@@ -81,7 +81,7 @@ def stages(device: str, size: str, cores: int) -> list[Stage]:
                 55,
             ),
             ("transport", "transport --workers 1 8 16 --null-workers 8 16 --repeats 2", 75),
-            ("envs", "envs --repeats 2 --workers 1 8 16 --worker-rounds 500", 40),
+            ("envs", "envs --repeats 10 --workers 1 8 16 --worker-rounds 500", 40),
         ]
     return [Stage(name, tuple(args.split()), timeout_s) for name, args, timeout_s in plan]
 

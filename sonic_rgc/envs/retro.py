@@ -70,10 +70,11 @@ class RetroLevelEnv(gym.Wrapper):
 
     @property
     def can_step_blind(self) -> bool:
-        """Whether ``step_blind`` skips the screen (one player, no movie recording, no window);
-        otherwise it falls back to a full ``step``, so it is always correct to call."""
+        """Whether ``step_blind`` skips the screen (the RetroEnv directly below, one player, no movie
+        recording, no window); otherwise it falls back to a full ``step``, so it is always correct
+        to call."""
         raw = self._retro
-        return raw.players == 1 and raw.movie is None and raw.render_mode != "human"
+        return self.env is raw and raw.players == 1 and raw.movie is None and raw.render_mode != "human"
 
     def _mask(self, action: Any) -> np.ndarray:
         """The button mask ``RetroEnv.step`` would set for ``action``, computed once per distinct
