@@ -44,6 +44,8 @@ class LearnTerms:
     priorities: torch.Tensor
     """[B] the replay priority's base (C51: KL(target || prediction), as the contest's Rainbow;
     scalar: |TD error|)."""
+    td_abs: torch.Tensor
+    """[B] |expected target - expected Q of the action taken| (the scalar head's priority)."""
     q_taken: torch.Tensor
     """Mean expected Q of the actions taken (a scalar tensor)."""
     extra: dict[str, float]
@@ -283,8 +285,9 @@ class RainbowAgent:
             "target_edge_mass": float((target_p[:, 0] + target_p[:, -1]).mean()),
             "target_clipped_mass": float((next_p * outside).sum(-1).mean()),
         }
-        q_taken = (log_p.detach().exp() * support).sum(-1).mean()
-        return LearnTerms(cross_entropy, kl, q_taken, extra)
+        q = (log_p.detach().exp() * support).sum(-1)  # [B] expected Q(s, a)
+        td_abs = ((target_p * support).sum(-1) - q).abs()  # [B]
+        return LearnTerms(cross_entropy, kl, td_abs, q.mean(), extra)
 
     def _scalar_terms(
         self,
@@ -304,7 +307,38 @@ class RainbowAgent:
         targets = returns + discounts * target_next_q[rows, next_actions]  # [B] R + g^n Q'(s', a*)
         losses = F.huber_loss(q, targets, reduction="none", delta=self.config.huber_delta)  # [B]
         td_abs = (targets - q.detach()).abs()  # [B]
-        return LearnTerms(losses, td_abs, q.detach().mean(), {})
+        return LearnTerms(losses, td_abs, td_abs, q.detach().mean(), {})
+
+    def transition_errors(self, batch: ReplayBatch, kind: str = "kl", chunk: int = 256) -> np.ndarray:
+        """[B] each transition's error under the learn step's own target, with the current networks at
+        their mean weights and no gradient: ``"kl"``, KL(projected target || prediction), the C51
+        priority; or ``"td_abs"``, |expected n-step target - expected Q|. A measure of how much the
+        agent still has to learn from these transitions (PLR's learning potential)."""
+        if kind not in ("kl", "td_abs"):
+            raise RainbowError(f"transition error kind must be 'kl' or 'td_abs', got {kind!r}")
+        if kind == "kl" and not self.config.distributional:
+            raise RainbowError("the 'kl' error needs the distributional (C51) head; use 'td_abs'")
+        terms_of = self._distributional_terms if self.config.distributional else self._scalar_terms
+        errors = []
+        modes = (self.online.training, self.target.training)
+        self.online.train(False)
+        self.target.train(False)
+        try:
+            with torch.no_grad():
+                for start in range(0, len(batch.actions), chunk):
+                    part = slice(start, start + chunk)
+                    terms = terms_of(
+                        self._tensor(batch.obs[part]),
+                        self._tensor(batch.next_obs[part]),
+                        torch.from_numpy(batch.actions[part]).to(self.device),
+                        torch.from_numpy(batch.returns[part]).to(self.device),
+                        torch.from_numpy(batch.discounts[part]).to(self.device),
+                    )
+                    errors.append((terms.priorities if kind == "kl" else terms.td_abs).float().cpu().numpy())
+        finally:
+            self.online.train(modes[0])
+            self.target.train(modes[1])
+        return np.concatenate(errors) if errors else np.zeros(0, dtype=np.float32)
 
     def sync_target(self) -> None:
         """Copy the online network's weights into the target network."""

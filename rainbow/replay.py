@@ -362,6 +362,21 @@ class ReplayBuffer:
             weights = (weights / weights.max()).astype(np.float32)
         else:
             weights = np.ones(batch_size, dtype=np.float32)
+        return self._batch(indices, weights)
+
+    def sampleable_indices(self) -> np.ndarray:
+        """[N] int64 slots of every sampleable transition, in slot order."""
+        return np.flatnonzero(self.slots["sampleable"]).astype(np.int64)
+
+    def transitions(self, indices: np.ndarray) -> ReplayBatch:
+        """The given sampleable transitions as a batch with unit weights: for reading them in a chosen
+        order (e.g. to score an episode), not for learning."""
+        indices = np.asarray(indices, dtype=np.int64)
+        if indices.size and not self.slots["sampleable"][indices].all():
+            raise RainbowError("transitions: some indices are not sampleable transitions")
+        return self._batch(indices, np.ones(indices.size, dtype=np.float32))
+
+    def _batch(self, indices: np.ndarray, weights: np.ndarray) -> ReplayBatch:
         returns, discounts, bootstrap = self._n_step(indices)
         return ReplayBatch(
             obs=self._stacks(indices),

@@ -54,7 +54,7 @@ def checkpoint(path: Path) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("curriculum", ["joint", "epopt", "rgc"])
+@pytest.mark.parametrize("curriculum", ["joint", "epopt", "rgc", "plr", "tscl"])
 def test_train_writes_the_run_directory(tmp_path: Path, curriculum: str) -> None:
     run_dir = tmp_path / curriculum
     extra = ["--epopt.batch-episodes", "4"] if curriculum == "epopt" else []
@@ -81,6 +81,10 @@ def test_train_writes_the_run_directory(tmp_path: Path, curriculum: str) -> None
     metadata = json.loads((run_dir / "metadata.json").read_text())
     assert metadata["backend"] == "synthetic" and "torch" in metadata["packages"]
     assert "git" in metadata and "commit" in metadata["git"]
+    learning = metadata["learning"]
+    assert learning["updates"] > 0 and learning["learning_start_replay_size"] >= 100
+    assert learning["replay_size"] > 0 and learning["worker_restarts"] == 0
+    assert f"{learning['updates']} updates" in result.stderr
     assert (run_dir / "split.csv").read_text().startswith("game,state,set")
     episodes = rows(run_dir / "episodes.csv")
     assert episodes, "no episode was recorded"
@@ -94,6 +98,14 @@ def test_train_writes_the_run_directory(tmp_path: Path, curriculum: str) -> None
     final = checkpoint(run_dir / "checkpoints" / "final.pt")
     assert final["counters"]["train_steps"] == 400
     assert (run_dir / "DONE").exists()
+    if curriculum in ("plr", "tscl"):
+        if curriculum == "plr":
+            assert final["counters"]["scoring_s"] > 0, "PLR's episodes are scored by the trainer"
+        out = tmp_path / "eval"
+        evaluate = [*EVALUATE, str(run_dir), "--levels", "test", "--episodes", "1", "--out-dir", str(out)]
+        evaluated = run(evaluate)
+        assert evaluated.returncode == 0, evaluated.stderr
+        assert len(rows(out / "episodes.csv")) == 4  # sonic1-split1 holds out 4 levels
 
 
 @pytest.mark.slow

@@ -76,17 +76,20 @@ def test_an_outcome_without_scores_says_the_trainer_must_supply_them():
     curriculum.observe(RoundOutcome(round_.round_id, (1.0,), train_scores=(0.3,)))
 
 
-def test_one_training_episode_per_round_and_sequential():
+def test_one_training_episode_per_round_and_rounds_may_overlap():
     curriculum = _plr()
-    assert curriculum.sequential is True
-    round_ = curriculum.next_round(0.0)
-    assert len(round_.train_tasks) == 1 and not round_.pre_eval_tasks and not round_.post_eval_tasks
-    with pytest.raises(RuntimeError, match="observe round 0"):
-        curriculum.next_round(0.0)
+    assert curriculum.sequential is False
+    first = curriculum.next_round(0.0)
+    assert len(first.train_tasks) == 1 and not first.pre_eval_tasks and not first.post_eval_tasks
+    second = curriculum.next_round(0.0)  # another worker's episode, issued before the first ends
+    assert [r.round_id for r in curriculum.pending_rounds()] == [0, 1]
     with pytest.raises(ValueError, match="one training episode per round"):
         curriculum.observe(RoundOutcome(0, (1.0, 2.0), train_scores=(0.1, 0.2)))
-    curriculum.observe(RoundOutcome(0, (1.0,), train_scores=(0.1,)))
-    curriculum.next_round(0.0)
+    curriculum.observe(RoundOutcome(second.round_id, (1.0,), train_scores=(0.1,)))
+    curriculum.observe(RoundOutcome(first.round_id, (1.0,), train_scores=(0.2,)))
+    with pytest.raises(ValueError, match="no unobserved round 1"):
+        curriculum.observe(RoundOutcome(1, (1.0,), train_scores=(0.1,)))
+    assert curriculum.pending_rounds() == []
 
 
 def test_task_space_flat_arms_and_marginals():
@@ -258,7 +261,7 @@ def test_a_pending_round_is_restored():
     pending = curriculum.next_round(0.4)
     restored = _plr(seed=6)
     restored.load_state_dict(json.loads(json.dumps(curriculum.state_dict())))
-    assert restored.pending_round() == pending
+    assert restored.pending_rounds() == [pending]
     for c in (curriculum, restored):
         c.observe(RoundOutcome(pending.round_id, (0.0,), train_scores=(0.9,)))
     assert restored.next_round(0.5) == curriculum.next_round(0.5)

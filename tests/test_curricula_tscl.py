@@ -78,7 +78,7 @@ def test_boltzmann_by_hand_and_without_overflow():
 
 def test_warmup_plays_every_level_twice_in_rounds_of_the_least_played():
     curriculum = _tscl(seed=1)
-    assert curriculum.sequential is True and curriculum.episode_score is None
+    assert curriculum.sequential is False and curriculum.episode_score is None
     phases, levels = [], []
     for k in range(10):
         counts = np.bincount(levels, minlength=5)
@@ -167,7 +167,7 @@ def test_a_pending_round_is_restored_and_bad_state_refused():
     restored = _tscl(seed=6)
     state = json.loads(json.dumps(curriculum.state_dict()))
     restored.load_state_dict(state)
-    assert restored.pending_round() == pending
+    assert restored.pending_rounds() == [pending]
     for c in (curriculum, restored):
         c.observe(RoundOutcome(pending.round_id, (3.0,)))
     assert restored.next_round(0.5) == curriculum.next_round(0.5)

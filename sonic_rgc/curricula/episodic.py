@@ -2,16 +2,16 @@
 
 Prioritized Level Replay and the Teacher-Student curriculum pick the next level from the outcome of
 the episodes played so far (a level's score or learning-progress estimate changes only when an
-episode on it ends), so a round is one training episode and the curriculum is ``sequential``: the
-trainer observes round t before it asks for round t + 1. Neither algorithm groups episodes, so there
-is no ``episodes_per_round`` option. The cost: a sequential curriculum has one round in flight, so the
-trainer plays one episode at a time whatever ``--num-envs`` is (the updates per agent step, and so
-the learning for a step budget, are the same as for the other curricula; the wall-clock time is not).
+episode on it ends), so a round is one training episode. As in level-replay's parallel actors, a
+worker that frees up gets its next level from what is known at that moment, while the other workers'
+episodes are still running: the curriculum is not ``sequential``, rounds are issued one per free
+worker (the trainer asks for a round only when a worker needs an episode), and each is observed when
+its episode ends. Neither algorithm groups episodes, so there is no ``episodes_per_round`` option.
 
 Every task of the space is one arm (flat order of :meth:`TaskSpace.choice_at`); for Sonic's one
 variable, the arms are the training levels. :meth:`probabilities` reports each variable's marginal
-of the next episode's distribution. A round issued but not yet observed is kept in the state, so a
-checkpoint taken in between restores it (:meth:`pending_round`).
+of the next episode's distribution. Rounds issued but not yet observed are kept in the state, so a
+checkpoint taken in between restores them (:meth:`pending_rounds`).
 """
 
 from __future__ import annotations
@@ -33,13 +33,13 @@ class EpisodeCurriculum(Curriculum):
     :meth:`_learn_episode`, and :meth:`_arm_state` / :meth:`_load_arm_state`.
     """
 
-    sequential: ClassVar[bool] = True
+    sequential: ClassVar[bool] = False
 
     def __init__(self, task_space: TaskSpace, seed: int, options: Any = None):
         super().__init__(task_space, seed, options)
         self.num_arms = self.task_space.num_tasks
-        self._pending: tuple[int, int, str] | None = None
-        """(round_id, arm, phase) of the round issued and not yet observed."""
+        self._pending: dict[int, tuple[int, str]] = {}
+        """round_id -> (arm, phase) of the rounds issued and not yet observed."""
 
     def probabilities(self) -> dict[str, np.ndarray]:
         """Each variable's marginal of the distribution the next training episode is drawn from."""
@@ -49,30 +49,24 @@ class EpisodeCurriculum(Curriculum):
         """The distribution of the next training episode over all tasks (flat order)."""
         return self._arm_probabilities()
 
-    def pending_round(self) -> Round | None:
-        """The round issued but not yet observed (e.g. after restoring a mid-round checkpoint)."""
-        if self._pending is None:
-            return None
-        return self._build_round(*self._pending)
+    def pending_rounds(self) -> list[Round]:
+        """The rounds issued but not yet observed, in issue order (e.g. after restoring a checkpoint)."""
+        return [self._build_round(rid, arm, phase) for rid, (arm, phase) in sorted(self._pending.items())]
 
     def _make_round(self, round_id: int, progress: float) -> Round:
-        if self._pending is not None:
-            raise RuntimeError(
-                f"{self.name} is sequential: observe round {self._pending[0]} before asking for the next one"
-            )
         arm, phase = self._choose()
-        self._pending = (round_id, int(arm), phase)
-        return self._build_round(*self._pending)
+        self._pending[round_id] = (int(arm), phase)
+        return self._build_round(round_id, int(arm), phase)
 
     def _build_round(self, round_id: int, arm: int, phase: str) -> Round:
         task = self.task_space.task(self.task_space.choice_at(arm))
         return Round(round_id=round_id, train_tasks=(task,), phase=phase)
 
     def _learn(self, outcome: RoundOutcome) -> None:
-        if self._pending is None or outcome.round_id != self._pending[0]:
-            expected = None if self._pending is None else self._pending[0]
+        if outcome.round_id not in self._pending:
             raise ValueError(
-                f"{self.name} expected the outcome of round {expected}, got round {outcome.round_id}"
+                f"{self.name} has no unobserved round {outcome.round_id}; the rounds awaiting an outcome "
+                f"are {sorted(self._pending)}"
             )
         if len(outcome.train_returns) != 1:
             raise ValueError(
@@ -80,24 +74,24 @@ class EpisodeCurriculum(Curriculum):
                 f"{len(outcome.train_returns)} training returns"
             )
         score = float(outcome.train_scores[0]) if self.episode_score is not None else None
-        self._learn_episode(self._pending[1], float(outcome.train_returns[0]), score, self._train_episodes)
-        self._pending = None
+        arm, _ = self._pending.pop(outcome.round_id)
+        self._learn_episode(arm, float(outcome.train_returns[0]), score, self._train_episodes)
 
     def _extra_state(self) -> dict[str, Any]:
-        pending = None
-        if self._pending is not None:
-            round_id, arm, phase = self._pending
-            pending = {"round_id": round_id, "arm": arm, "phase": phase}
+        pending = [
+            {"round_id": rid, "arm": arm, "phase": phase}
+            for rid, (arm, phase) in sorted(self._pending.items())
+        ]
         return {"pending": pending, "arms": self._arm_state()}
 
     def _load_extra_state(self, extra: Any) -> None:
         try:
-            raw = extra["pending"]
-            pending = None
-            if raw is not None:
-                pending = (int(raw["round_id"]), int(raw["arm"]), str(raw["phase"]))
-                if not 0 <= pending[1] < self.num_arms:
-                    raise ValueError(f"pending arm {pending[1]} outside 0..{self.num_arms - 1}")
+            pending = {}
+            for raw in extra["pending"]:
+                arm = int(raw["arm"])
+                if not 0 <= arm < self.num_arms:
+                    raise ValueError(f"pending arm {arm} outside 0..{self.num_arms - 1}")
+                pending[int(raw["round_id"])] = (arm, str(raw["phase"]))
             arms = extra["arms"]
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(

@@ -32,6 +32,7 @@ run continues exactly from a consistent state of agent, replay, curriculum and c
 from __future__ import annotations
 
 import collections
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,6 +42,7 @@ import numpy as np
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.envs.vector import EnvWorkers, StepResult
 from sonic_rgc.levels import Level
+from sonic_rgc.train.scoring import episode_score
 from sonic_rgc.train.staging import StagedEpisode
 
 PHASES = ("pre_eval", "train", "post_eval")
@@ -109,6 +111,8 @@ class RoundRun:
             "post_eval": round_.post_eval_tasks,
         }
         self.returns: dict[str, list[float | None]] = {p: [None] * len(t) for p, t in self.tasks.items()}
+        self.scores: list[float | None] = [None] * len(round_.train_tasks)
+        """Training episodes' learning-potential scores (for a curriculum with an ``episode_score``)."""
         self.staged_episodes: list[StagedEpisode | None] = [None] * len(round_.train_tasks)
         self.finished_train: list[FinishedEpisode] = []
         self.train_steps = 0
@@ -153,6 +157,8 @@ class RoundRun:
         def done(phase: str) -> tuple[float, ...]:
             return tuple(float(r) for r in self.returns[phase] if r is not None)
 
+        scores = tuple(float(s) for s in self.scores if s is not None)
+
         return RoundOutcome(
             round_id=self.round.round_id,
             train_returns=done("train"),
@@ -161,6 +167,7 @@ class RoundRun:
             train_steps=self.train_steps,
             eval_steps=self.eval_steps,
             learning_started=self.learning_started,
+            train_scores=scores,
         )
 
 
@@ -175,6 +182,8 @@ class Slot:
     """A write-through training episode's replay handle."""
     staged: StagedEpisode | None = None
     """A staged training episode's transitions."""
+    tape: StagedEpisode | None = None
+    """A training episode's transitions kept to score it when it ends (the staged ones if staged)."""
     noise: Any = None
     """A noisy evaluation episode's own noise generator."""
     steps: int = 0
@@ -199,6 +208,8 @@ class Counters:
     """Staged training transitions that the curriculum's select let into the replay."""
     transitions_discarded: int = 0
     """Staged training transitions that never entered the replay (not selected, or cut off)."""
+    scoring_s: float = 0.0
+    """Seconds spent scoring training episodes for the curriculum (PLR's learning potential)."""
 
     def budget_steps(self, charge_eval_steps: bool) -> int:
         return self.train_steps + (self.eval_steps if charge_eval_steps else 0)
@@ -250,6 +261,8 @@ class TrainingLoop:
         self.draining = False
         self._pending_train_steps = 0
         self._restarts_seen = workers.restarts
+        self.score_kind = curriculum.episode_score
+        """The per-episode score the curriculum needs (None: none), see :mod:`sonic_rgc.train.scoring`."""
 
     # --- budget ----------------------------------------------------------------------------------
     def remaining_steps(self) -> int:
@@ -307,6 +320,8 @@ class TrainingLoop:
                 slot.staged = StagedEpisode(obs)
             else:
                 slot.handle = self.replay.start_episode(obs)
+            if slot.episode.is_train and self.score_kind is not None:
+                slot.tape = slot.staged or StagedEpisode(obs)
         self._count_restarts()
 
     # --- one iteration --------------------------------------------------------------------------
@@ -375,14 +390,16 @@ class TrainingLoop:
         if result.failed:
             self._retry(slot)
             return
+        r = result
         if slot.staged is not None:
-            slot.staged.add(action, result.reward, result.obs, result.terminated, result.truncated)
+            slot.staged.add(action, r.reward, r.obs, r.terminated, r.truncated)
         elif slot.handle is not None:
-            r = result
             self.replay.add(slot.handle, action, r.reward, r.obs, r.terminated, r.truncated)
             self.counters.transitions_written += 1
-            if result.done:
+            if r.done:
                 slot.handle = None
+        if slot.tape is not None and slot.tape is not slot.staged:
+            slot.tape.add(action, r.reward, r.obs, r.terminated, r.truncated)
         slot.obs = result.obs
         if result.done:
             self._finish(slot, result.info)
@@ -406,7 +423,7 @@ class TrainingLoop:
             self.counters.transitions_discarded += len(slot.staged)
 
     def _clear(self, slot: Slot) -> None:
-        slot.episode = slot.round_run = slot.obs = slot.handle = slot.staged = slot.noise = None
+        slot.episode = slot.round_run = slot.obs = slot.handle = slot.staged = slot.tape = slot.noise = None
         slot.steps = 0
 
     def _finish(self, slot: Slot, info: dict[str, Any]) -> None:
@@ -423,6 +440,10 @@ class TrainingLoop:
         run.running -= 1
         if episode.is_train:
             run.staged_episodes[episode.index] = slot.staged
+            if slot.tape is not None:
+                started = time.perf_counter()
+                run.scores[episode.index] = episode_score(self.agent, slot.tape, self.score_kind)
+                self.counters.scoring_s += time.perf_counter() - started
             run.finished_train.append(finished)
             self.counters.train_episodes += 1
         else:

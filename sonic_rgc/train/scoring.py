@@ -1,0 +1,33 @@
+"""A finished training episode's learning potential, for curricula that rank levels by it (PLR).
+
+The curriculum package never sees a network, so the trainer measures the score a curriculum names in
+``Curriculum.episode_score``: the mean, over the episode's transitions, of the learn step's own error
+under the current networks (``RainbowAgent.transition_errors``: the KL of the projected n-step target
+against the prediction, or the absolute TD error of the expected Q). The episode is written into a
+scratch replay of its own, so its n-step returns and bootstraps are exactly the ones the learner
+would sample, truncation rules and reward scale included.
+"""
+
+from __future__ import annotations
+
+from rainbow.agent import RainbowAgent
+from rainbow.replay import ReplayBuffer
+from sonic_rgc.train.staging import StagedEpisode
+
+
+def episode_score(agent: RainbowAgent, episode: StagedEpisode, kind: str) -> float:
+    """The mean ``kind`` error ("kl" or "td_abs") of the episode's transitions, no gradient."""
+    config = agent.config
+    stack, n_step = agent.obs_shape[0], config.n_step
+    scratch = ReplayBuffer(
+        max(len(episode) + stack + 1, 2 * (stack + n_step)),
+        agent.obs_shape,
+        n_step=n_step,
+        gamma=config.gamma,
+        prioritized=False,
+        bootstrap_on_truncation=config.bootstrap_on_truncation,
+        reward_scale=config.reward_scale,
+    )
+    episode.write_to(scratch)
+    errors = agent.transition_errors(scratch.transitions(scratch.sampleable_indices()), kind)
+    return float(errors.mean()) if errors.size else 0.0
