@@ -12,6 +12,7 @@ from scipy import stats
 
 from sonic_rgc.results import NoJointError, NoResultsError, aggregate, load_sweep
 from sonic_rgc.results.aggregate import interval, ratio_of_means
+from sonic_rgc.results.tables import markdown
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
 
 TRAIN = ("A.Act1", "A.Act2")
@@ -131,6 +132,26 @@ def test_a_group_without_joint_is_noted_not_fatal(tmp_path: Path) -> None:
     table = aggregate(load_sweep(tmp_path), reps=50)
     assert {r.split for r in table.rows} == {"one"}
     assert any("two train: no Joint run" in note for note in table.notes)
+
+
+def test_updates_per_agent_are_shown_and_zero_updates_are_noted(tmp_path: Path) -> None:
+    planned = [("toy-split", label, seed) for label in ("joint", "rgc") for seed in range(2)]
+    write_sweep(tmp_path, planned)
+    updates = {"joint": (4_500, 4_502), "rgc": (0, 0)}
+    for split, label, seed in planned:
+        write_run(
+            tmp_path / "runs" / run_name(split, label, seed),
+            curriculum=label,
+            seed=seed,
+            train=dict.fromkeys(TRAIN, 10.0 + seed),
+            updates=updates[label][seed],
+        )
+    table = aggregate(load_sweep(tmp_path), reps=50)
+    rows = rows_by_key(table)
+    assert (rows["train", "joint"].updates_min, rows["train", "joint"].updates_max) == (4_500, 4_502)
+    assert "| 4,500-4,502 |" in markdown(table.rows) and "| 0 |" in markdown(table.rows)
+    assert any("rgc: its agents made 0 gradient updates" in note for note in table.notes)
+    assert not any("joint: its agents made 0" in note for note in table.notes)
 
 
 def test_interval_covers_a_known_ratio() -> None:

@@ -54,6 +54,10 @@ class Estimate:
     """The label's mean agent score (mean return over the set's levels and episodes)."""
     joint_mean_return: float
     """Joint's mean agent score on the same levels."""
+    updates_min: int | None = None
+    """Fewest gradient updates among the label's agents (None when the runs did not record them)."""
+    updates_max: int | None = None
+    """Most gradient updates among the label's agents: equal learning shows as a narrow range."""
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,13 @@ def aggregate(
             if not runs:
                 continue
             scores = score_matrix(runs, level_set, levels)
+            updates = [r.updates for r in runs if r.updates is not None]
+            if updates and max(updates) == 0:
+                notes.append(
+                    f"{where} {label}: its agents made 0 gradient updates (learning never started), so "
+                    "its ratio compares untrained policies; raise --total-steps or lower "
+                    "--rainbow.learning-starts-transitions"
+                )
             row_seed = _row_seed(seed, (game, split, level_set, label))
             ratio, low, high = interval(
                 ratio_of_means, scores, joint, reps=reps, seed=row_seed, confidence=confidence
@@ -206,6 +217,8 @@ def aggregate(
                     iqm_ci_high=iqm_high,
                     mean_return=float(scores.mean()),
                     joint_mean_return=float(joint.mean()),
+                    updates_min=min(updates) if updates else None,
+                    updates_max=max(updates) if updates else None,
                 )
             )
     if not rows:

@@ -47,6 +47,9 @@ class RunResult:
     total_steps: int | None
     returns: Mapping[str, Mapping[str, float]]
     curve: Mapping[int, Mapping[str, float]] = field(default_factory=dict)
+    updates: int | None = None
+    """Gradient updates the agent made (``metadata.json``'s ``learning``; None for runs older than
+    that record), so a table can show that the curricula it compares had equal learning."""
 
     def score(self, level_set: str) -> float:
         """The agent's score on a level set: the mean over its levels of the per-level mean return.
@@ -219,8 +222,17 @@ def read_run(
         total_steps=total_steps if isinstance(total_steps, int) else None,
         returns=returns,
         curve=curve,
+        updates=_updates(run_dir),
     )
     return result, missing
+
+
+def _updates(run_dir: Path) -> int | None:
+    if not (run_dir / "metadata.json").exists():
+        return None
+    learning = _read_json(run_dir / "metadata.json").get("learning")
+    updates = learning.get("updates") if isinstance(learning, Mapping) else None
+    return updates if isinstance(updates, int) else None
 
 
 def _ordered_labels(planned: list[str]) -> tuple[str, ...]:

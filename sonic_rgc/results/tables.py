@@ -14,7 +14,7 @@ from sonic_rgc.results.load import MissingRun
 
 CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
 """Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
-iqm_ci_low, iqm_ci_high, mean_return, joint_mean_return."""
+iqm_ci_low, iqm_ci_high, mean_return, joint_mean_return, updates_min, updates_max."""
 
 
 def write_csv(rows: Sequence[Estimate], path: str | Path) -> Path:
@@ -25,7 +25,8 @@ def write_csv(rows: Sequence[Estimate], path: str | Path) -> Path:
         writer.writerow(CSV_COLUMNS)
         for row in rows:
             writer.writerow(
-                "" if isinstance(v, float) and math.isnan(v) else v for v in dataclasses.astuple(row)
+                "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
+                for v in dataclasses.astuple(row)
             )
     return path
 
@@ -40,17 +41,25 @@ def markdown(rows: Sequence[Estimate]) -> str:
     """A Markdown table: ratio to Joint and IQM with their 95% CIs, agent counts, raw mean returns."""
     lines = [
         "| game | split | set | label | agents (Joint) | mean / Joint [95% CI] | IQM [95% CI] "
-        "| mean return | Joint mean return |",
-        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
+        "| mean return | Joint mean return | updates per agent |",
+        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r.game} | {r.split} | {r.level_set} | {r.label} | {r.n_agents} ({r.n_joint}) "
             f"| {_interval(r.mean_ratio, r.ci_low, r.ci_high)} "
             f"| {_interval(r.iqm, r.iqm_ci_low, r.iqm_ci_high)} "
-            f"| {r.mean_return:.1f} | {r.joint_mean_return:.1f} |"
+            f"| {r.mean_return:.1f} | {r.joint_mean_return:.1f} | {_updates(r)} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _updates(row: Estimate) -> str:
+    if row.updates_min is None:
+        return "n/a"
+    if row.updates_min == row.updates_max:
+        return f"{row.updates_min:,}"
+    return f"{row.updates_min:,}-{row.updates_max:,}"
 
 
 def missing_markdown(missing: Sequence[MissingRun]) -> str:

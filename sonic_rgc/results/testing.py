@@ -54,8 +54,10 @@ def write_run(
     curriculum_rows: Sequence[tuple[int, str, float]] = (),
     done: bool = True,
     game: str = GAME,
+    updates: int | None = None,
 ) -> Path:
-    """A finished run directory; ``train`` / ``test`` map states to mean returns (None: not evaluated)."""
+    """A finished run directory; ``train`` / ``test`` map states to mean returns (None: not evaluated);
+    ``updates`` is recorded in ``metadata.json`` as the trainer does (None: no metadata)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_json(
         run_dir / "config.json",
@@ -70,6 +72,9 @@ def write_run(
     )
     rows = [f"{game},{s},train" for s in train_levels] + [f"{game},{s},test" for s in test_levels]
     atomic_write_text(run_dir / "split.csv", "game,state,set\n" + "\n".join(rows) + "\n")
+    if updates is not None:
+        metadata = {"backend": "synthetic", "learning": {"updates": updates}}
+        atomic_write_json(run_dir / "metadata.json", metadata)
     if done:
         atomic_write_text(run_dir / "DONE", "")
     for level_set, returns in (("train", train), ("test", test)):
