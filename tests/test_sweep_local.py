@@ -25,7 +25,7 @@ SWEEP = [sys.executable, str(REPO / "scripts" / "sweep.py")]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
 
 TRAIN_ARGS = (
-    "--train-args=--backend synthetic --num-envs 1 --rainbow.learning-starts-steps 100 "
+    "--train-args=--backend synthetic --num-envs 1 --rainbow.learning-starts-transitions 100 "
     "--rainbow.replay-capacity 2000 --rainbow.hidden-size 32 --env.time-limit-steps 50 "
     "--log-interval-steps 100 --heatmap-interval-steps 200"
 )

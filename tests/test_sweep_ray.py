@@ -88,7 +88,7 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
     cmd = [
         sys.executable, str(REPO / "scripts" / "sweep.py"), str(sweep_dir), "--splits", str(split),
         "--curricula", "joint", "rgc", "--seeds", "0", "--total-steps", "200", "--eval-episodes", "1",
-        "--train-args=--backend synthetic --num-envs 1 --rainbow.learning-starts-steps 100 "
+        "--train-args=--backend synthetic --num-envs 1 --rainbow.learning-starts-transitions 100 "
         "--rainbow.replay-capacity 2000 --rainbow.hidden-size 32 --env.time-limit-steps 50 "
         "--log-interval-steps 100 --heatmap-interval-steps 200",
         "--eval-args=--time-limit-steps 50 --num-envs 1",
