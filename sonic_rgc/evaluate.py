@@ -24,9 +24,9 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
 from sonic_rgc.levels import Level, load_split
+from sonic_rgc.rundir import EvalDir, RunDir
 from sonic_rgc.train.checkpoint import load_checkpoint
 from sonic_rgc.train.config import POLICIES, TrainConfig
-from sonic_rgc.train.rundir import RunDir
 from sonic_rgc.train.trainer import NUM_ACTIONS
 
 LEVEL_SETS = ("train", "test", "all")
@@ -51,7 +51,8 @@ class EpisodeResult:
 
 @dataclass(frozen=True)
 class LevelResult:
-    """The episodes of one level, summarised."""
+    """The episodes of one level, summarised: a row of ``levels.csv``, whose columns the results code
+    reads as :data:`sonic_rgc.rundir.EVAL_LEVEL_COLUMNS` (a test keeps the two equal)."""
 
     level: str
     set: str
@@ -75,8 +76,8 @@ def resolve_checkpoint(source: Path) -> tuple[Path, RunDir | None]:
             raise CheckpointError(f"run directory {source} has no checkpoint yet; train it first")
         return latest, run
     if source.is_file():
-        parent = source.parent.parent
-        return source, RunDir(parent) if (parent / "config.json").exists() else None
+        run = RunDir(source.parent.parent)
+        return source, run if run.config.exists() else None
     raise CheckpointError(
         f"{source} does not exist (give a run directory or a checkpoint file, RUN_DIR/checkpoints/*.pt)"
     )
@@ -263,10 +264,10 @@ def evaluate(
     if policy not in EVAL_POLICIES:
         raise ConfigError(f"--policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
     checkpoint, run = resolve_checkpoint(source)
-    if out_dir is None:
-        base = run.root if run is not None else checkpoint.parent
-        out_dir = base / "eval" / f"{checkpoint.stem}-{levels if isinstance(levels, str) else 'custom'}"
-    out_dir = ensure_dir(out_dir, "--out-dir")  # before the episodes are played, not after
+    if out_dir is None:  # a checkpoint outside a run directory gets the same eval/ folder beside it
+        base = run if run is not None else RunDir(checkpoint.parent)
+        out_dir = base.evaluation(checkpoint.stem, levels if isinstance(levels, str) else "custom").root
+    out = EvalDir(ensure_dir(out_dir, "--out-dir"))  # before the episodes are played, not after
     agent, config = load_agent(checkpoint, device)
     agent.seed_acting(seed)
     split_source = run.split if run is not None else config.split
@@ -280,8 +281,8 @@ def evaluate(
         agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video, policy=policy
     )
     summary = summarise(results)
-    _write_csv(out_dir / "episodes.csv", results)
-    _write_csv(out_dir / "levels.csv", summary)
+    _write_csv(out.episodes_csv, results)
+    _write_csv(out.levels_csv, summary)
     meta = {
         "checkpoint": str(checkpoint),
         "backend": backend or config.backend,
@@ -292,10 +293,8 @@ def evaluate(
         "policy": policy,
         "levels": levels if isinstance(levels, str) else list(levels),
     }
-    atomic_write_json(
-        out_dir / "episodes.json", {**meta, "episodes": [dataclasses.asdict(r) for r in results]}
-    )
-    atomic_write_json(out_dir / "levels.json", {**meta, "levels": [dataclasses.asdict(r) for r in summary]})
+    atomic_write_json(out.episodes_json, {**meta, "episodes": [dataclasses.asdict(r) for r in results]})
+    atomic_write_json(out.levels_json, {**meta, "levels": [dataclasses.asdict(r) for r in summary]})
     for name, level_frames in frames.items():
-        _write_gif(out_dir / f"{Level.parse(name).state}.gif", level_frames)
-    return Evaluation(out_dir, results, summary)
+        _write_gif(out.gif(Level.parse(name).state), level_frames)
+    return Evaluation(out.root, results, summary)

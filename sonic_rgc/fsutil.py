@@ -95,14 +95,17 @@ def atomic_write_with(path: str | os.PathLike[str], write: Callable[[IO[bytes]],
         write(fh)
 
 
+def is_partial_write(name: str) -> bool:
+    """Whether a file name is that of an :func:`atomic_open` temporary file (``.<name>.<random>.tmp``)."""
+    return name.startswith(".") and name.endswith(TMP_SUFFIX)
+
+
 def partial_writes(folder: str | os.PathLike[str]) -> list[Path]:
     """Temporary files that :func:`atomic_open` left in ``folder`` when its process died mid-write."""
     root = Path(folder)
     if not root.is_dir():
         return []
-    return sorted(
-        p for p in root.iterdir() if p.name.startswith(".") and p.name.endswith(TMP_SUFFIX) and p.is_file()
-    )
+    return sorted(p for p in root.iterdir() if is_partial_write(p.name) and p.is_file())
 
 
 def os_reason(exc: OSError) -> str:

@@ -1,13 +1,16 @@
-"""Which levels an evaluation plays, and the message when the run's split has none of the asked set."""
+"""Which levels an evaluation plays, the message when the run's split has none of the asked set, and
+the columns of the levels.csv it writes."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
 
 from sonic_rgc.errors import ConfigError
-from sonic_rgc.evaluate import select_levels
+from sonic_rgc.evaluate import LevelResult, select_levels
+from sonic_rgc.rundir import EVAL_LEVEL_COLUMNS
 
 
 def test_test_levels_of_a_split_without_any_are_a_clear_error(tmp_path: Path) -> None:
@@ -20,3 +23,7 @@ def test_test_levels_of_a_split_without_any_are_a_clear_error(tmp_path: Path) ->
         ConfigError, match=r"--levels test: the run's split train-only \(.*\) has no test levels"
     ):
         select_levels("test", split)  # it used to surface as "num_envs must be >= 1, got 0"
+
+
+def test_levels_csv_has_the_columns_the_results_code_reads() -> None:
+    assert tuple(field.name for field in dataclasses.fields(LevelResult)) == EVAL_LEVEL_COLUMNS

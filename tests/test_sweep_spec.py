@@ -285,3 +285,13 @@ def test_sweep_paths_that_cannot_be_used_are_one_line(tmp_path: Path) -> None:
         )
         assert result.stderr.startswith("error: ") and message in result.stderr, result.stderr
     assert not (tmp_path / "s").exists(), "a refused sweep created its directory"
+
+
+def test_the_sweep_talks_to_training_only_through_the_command_line() -> None:
+    code = (
+        "import json, sys; import sonic_rgc.sweep, sonic_rgc.sweep.runner, sonic_rgc.sweep.local; "
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'rainbow') "
+        "or m.startswith(('sonic_rgc.train', 'sonic_rgc.evaluate', 'sonic_rgc.envs')))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert json.loads(out.stdout) == []

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from sonic_rgc.errors import CheckpointError
+from sonic_rgc.rundir import RunDir
 from sonic_rgc.train.checkpoint import load_checkpoint, load_resume_checkpoint, save_checkpoint
-from sonic_rgc.train.rundir import RunDir
 
 
 class Payload:

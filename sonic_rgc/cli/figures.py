@@ -23,6 +23,7 @@ from sonic_rgc.results import (
     write_markdown,
 )
 from sonic_rgc.results.tables import missing_markdown
+from sonic_rgc.rundir import FIGURE_FORMATS, RunDir
 
 
 @dataclass
@@ -79,8 +80,8 @@ def run_figure2(args: Figure2Args) -> list[Path]:
 
 def run_figure6(args: Figure6Args) -> list[Path]:
     """Write one run's Figure 6 heat-map."""
-    stem = args.out if args.out is not None else args.run_dir / "figures" / "figure6"
-    if stem.suffix in (".png", ".pdf"):
+    stem = args.out if args.out is not None else RunDir(args.run_dir).figure6
+    if stem.suffix.removeprefix(".") in FIGURE_FORMATS:
         stem = stem.with_suffix("")
     ensure_dir(stem.parent, "the folder of --out")
     written = figure6(args.run_dir, stem)

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from sonic_rgc.results.errors import NoJointError, NoResultsError, ResultsError
-from sonic_rgc.results.load import JOINT_LABEL, LEVEL_SETS, RunResult, SweepResults
+from sonic_rgc.results.load import JOINT_LABEL, RunResult, SweepResults
+from sonic_rgc.rundir import FINAL_LEVEL_SETS
 
 DEFAULT_REPS = 2_000
 """Bootstrap replications per interval."""
@@ -151,7 +152,7 @@ def aggregate(
         )
     groups: dict[tuple[str, str, str], dict[str, list[RunResult]]] = {}
     for run in results.runs:
-        for level_set in LEVEL_SETS:
+        for level_set in FINAL_LEVEL_SETS:
             if level_set in run.returns:
                 groups.setdefault((run.game, run.split, level_set), {}).setdefault(run.label, []).append(run)
     if not any(JOINT_LABEL in by_label for by_label in groups.values()):
@@ -230,4 +231,4 @@ def aggregate(
 
 def _group_order(key: tuple[str, str, str]) -> tuple[str, str, int]:
     game, split, level_set = key
-    return game, split, LEVEL_SETS.index(level_set)
+    return game, split, FINAL_LEVEL_SETS.index(level_set)

@@ -18,16 +18,14 @@ from scipy import stats
 from sonic_rgc.fsutil import atomic_open
 from sonic_rgc.results.aggregate import DEFAULT_REPS, Estimate
 from sonic_rgc.results.errors import NotASweepError, ResultsError
-from sonic_rgc.results.load import LEVEL_SETS, SweepResults
-
-FORMATS = ("png", "pdf")
-"""Every figure is written in each of these formats."""
+from sonic_rgc.results.load import SweepResults
+from sonic_rgc.rundir import CURRICULUM_COLUMNS, FIGURE_FORMATS, FINAL_LEVEL_SETS, RunDir
 
 
 def save_figure(fig: Figure, stem: str | Path) -> list[Path]:
     """Write ``fig`` to ``stem.png`` and ``stem.pdf`` (atomically); returns the paths."""
     paths = []
-    for fmt in FORMATS:
+    for fmt in FIGURE_FORMATS:
         path = Path(f"{stem}.{fmt}")
         with atomic_open(path, "wb") as fh:
             fig.savefig(fh, format=fmt, dpi=150, bbox_inches="tight")
@@ -52,7 +50,7 @@ def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = 
     groups = list(dict.fromkeys((r.game, r.split) for r in rows))
     order = list(dict.fromkeys([*labels, *(r.label for r in rows)]))
     order = [label for label in order if any(r.label == label for r in rows)]
-    sets = [s for s in LEVEL_SETS if any(r.level_set == s for r in rows)]
+    sets = [s for s in FINAL_LEVEL_SETS if any(r.level_set == s for r in rows)]
     by_key = {(r.game, r.split, r.level_set, r.label): r for r in rows}
     width = 0.8 / len(order)
     fig = Figure(figsize=(max(4.0, 1.2 + 1.8 * len(groups)) * len(sets), 4.2))
@@ -171,11 +169,11 @@ def read_curriculum(run_dir: str | Path) -> tuple[list[int], list[str], np.ndarr
     Arms are named by their value (the level's state) when the curriculum has one task variable,
     else ``variable=value``; an arm not logged at some step is NaN there.
     """
-    run_dir = Path(run_dir)
-    path = run_dir / "curriculum.csv"
-    if not (run_dir / "config.json").exists():
+    run = RunDir(Path(run_dir))
+    path = run.curriculum
+    if not run.config.exists():
         raise NotASweepError(
-            f"{run_dir} is not a sonic-rgc run directory (no config.json); give a folder train.py wrote"
+            f"{run.root} is not a sonic-rgc run directory (no config.json); give a folder train.py wrote"
         )
     if not path.exists():
         raise ResultsError(
@@ -184,8 +182,8 @@ def read_curriculum(run_dir: str | Path) -> tuple[list[int], list[str], np.ndarr
         )
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
-        if not {"step", "variable", "value", "probability"} <= set(reader.fieldnames or ()):
-            raise ResultsError(f"{path} lacks the columns step,variable,value,probability")
+        if not set(CURRICULUM_COLUMNS) <= set(reader.fieldnames or ()):
+            raise ResultsError(f"{path} lacks the columns {','.join(CURRICULUM_COLUMNS)}")
         rows = list(reader)
     if not rows:
         raise ResultsError(f"{path} has no rows yet: the run logged no curriculum probabilities")

@@ -17,14 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from sonic_rgc.results.errors import NotASweepError, ResultsError
+from sonic_rgc.rundir import CONFIG, CURVE_LEVEL_SET, FINAL_LEVEL_SETS, RunDir
 
 JOINT_LABEL = "joint"
 """The label every other curriculum is normalised by (Joint = 1.0)."""
 
-LEVEL_SETS = ("train", "test")
-"""The level sets a run is evaluated on at the end of training."""
-
-_CURVE_DIR = re.compile(r"^step_(\d+)-test$")
 _VERSION_SUFFIX = re.compile(r"-v\d+$")
 
 
@@ -128,19 +125,22 @@ def _read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
         return list(reader)
 
 
-def _read_split(run_dir: Path) -> dict[str, list[tuple[str, str]]]:
+def _read_split(run_dir: RunDir) -> dict[str, list[tuple[str, str]]]:
     """The run's levels per set, as (game without version, state) keys, in the split's order."""
-    levels: dict[str, list[tuple[str, str]]] = {s: [] for s in LEVEL_SETS}
-    for row in _read_rows(run_dir / "split.csv", ("game", "state", "set")):
+    levels: dict[str, list[tuple[str, str]]] = {s: [] for s in FINAL_LEVEL_SETS}
+    for row in _read_rows(run_dir.split, ("game", "state", "set")):
         if row["set"] in levels:
             levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
     return levels
 
 
-def _read_levels(path: Path, expected: list[tuple[str, str]]) -> tuple[dict[str, float] | None, str | None]:
+def _read_levels(
+    run_dir: RunDir, path: Path, expected: list[tuple[str, str]]
+) -> tuple[dict[str, float] | None, str | None]:
     """Per-level mean returns of one ``levels.csv``, or None and why when it does not cover ``expected``."""
+    shown = path.relative_to(run_dir.root)
     if not path.exists():
-        return None, f"{path.parent.name}/levels.csv"
+        return None, str(shown)
     returns: dict[str, float] = {}
     for row in _read_rows(path, ("level", "mean_return")):
         try:
@@ -153,7 +153,7 @@ def _read_levels(path: Path, expected: list[tuple[str, str]]) -> tuple[dict[str,
     present = {_level_key(level) for level in returns}
     lacking = [f"{g}/{s}" for g, s in expected if (g, s) not in present]
     if lacking:
-        return None, f"{path.parent.name}/levels.csv lacks level(s) {', '.join(lacking)}"
+        return None, f"{shown} lacks level(s) {', '.join(lacking)}"
     wanted = set(expected)
     return {level: r for level, r in returns.items() if _level_key(level) in wanted}, None
 
@@ -178,37 +178,37 @@ def read_run(
     Returns None for the result when nothing usable is there: training did not finish (no DONE
     marker) or neither set has its final evaluation.
     """
-    if not (run_dir / "config.json").exists():
-        return None, ["the run directory" if not run_dir.exists() else "config.json (training never started)"]
-    if not (run_dir / "split.csv").exists():
-        return None, ["split.csv"]
-    config = _read_json(run_dir / "config.json")
-    levels = _read_split(run_dir)
-    if not (run_dir / "DONE").exists():
-        return None, ["the DONE marker (training did not finish; its results are not used)"]
+    run = RunDir(run_dir)
+    if not run.config.exists():
+        return None, ["the run directory" if not run_dir.exists() else f"{CONFIG} (training never started)"]
+    if not run.split.exists():
+        return None, [run.split.name]
+    config = _read_json(run.config)
+    levels = _read_split(run)
+    if not run.is_done():
+        return None, [
+            f"the {run.done_marker.name} marker (training did not finish; its results are not used)"
+        ]
     missing: list[str] = []
     returns: dict[str, dict[str, float]] = {}
-    for level_set in LEVEL_SETS:
+    for level_set in FINAL_LEVEL_SETS:
         if not levels[level_set]:
             continue
-        got, why = _read_levels(run_dir / "eval" / f"final-{level_set}" / "levels.csv", levels[level_set])
+        got, why = _read_levels(run, run.final_evaluation(level_set).levels_csv, levels[level_set])
         if got is None:
-            missing.append(f"eval/{why}")
+            missing.append(why)
         else:
             returns[level_set] = got
     total_steps = config.get("total_steps")
     curve: dict[int, dict[str, float]] = {}
-    eval_dir = run_dir / "eval"
-    for point in sorted(eval_dir.iterdir()) if eval_dir.is_dir() else []:
-        match = _CURVE_DIR.match(point.name)
-        if match:
-            got, why = _read_levels(point / "levels.csv", levels["test"])
-            if got is None:
-                missing.append(f"eval/{why} (learning-curve point)")
-            else:
-                curve[int(match.group(1))] = got
-    if "test" in returns and curve and isinstance(total_steps, int):
-        curve[total_steps] = dict(returns["test"])
+    for step, point in run.curve_evaluations():
+        got, why = _read_levels(run, point.levels_csv, levels[CURVE_LEVEL_SET])
+        if got is None:
+            missing.append(f"{why} (learning-curve point)")
+        else:
+            curve[step] = got
+    if CURVE_LEVEL_SET in returns and curve and isinstance(total_steps, int):
+        curve[total_steps] = dict(returns[CURVE_LEVEL_SET])
     if not returns:
         return None, missing
     games = sorted({g for pairs in levels.values() for g, _ in pairs})
@@ -222,15 +222,15 @@ def read_run(
         total_steps=total_steps if isinstance(total_steps, int) else None,
         returns=returns,
         curve=curve,
-        updates=_updates(run_dir),
+        updates=_updates(run),
     )
     return result, missing
 
 
-def _updates(run_dir: Path) -> int | None:
-    if not (run_dir / "metadata.json").exists():
+def _updates(run: RunDir) -> int | None:
+    if not run.metadata.exists():
         return None
-    learning = _read_json(run_dir / "metadata.json").get("learning")
+    learning = _read_json(run.metadata).get("learning")
     updates = learning.get("updates") if isinstance(learning, Mapping) else None
     return updates if isinstance(updates, int) else None
 
@@ -251,7 +251,7 @@ def load_sweep(root: str | Path) -> SweepResults:
         raise NotASweepError(f"{root} is not a directory; give a sweep directory (one with sweep.json)")
     if (root / "sweep.json").exists():
         return _load_planned(root)
-    if (root / "config.json").exists():
+    if RunDir(root).config.exists():
         raise NotASweepError(
             f"{root} is a single run directory, not a sweep; give the sweep directory (with sweep.json) "
             "or a folder of run directories (figure6 draws one run's curriculum)"
@@ -297,7 +297,7 @@ def _load_planned(root: Path) -> SweepResults:
 
 
 def _load_plain(root: Path) -> SweepResults:
-    run_dirs = sorted(p for p in root.iterdir() if p.is_dir() and (p / "config.json").exists())
+    run_dirs = sorted(p for p in root.iterdir() if p.is_dir() and RunDir(p).config.exists())
     if not run_dirs:
         raise NotASweepError(
             f"{root} holds no sweep.json and no run directories (sub-folders with config.json); "
@@ -307,7 +307,7 @@ def _load_plain(root: Path) -> SweepResults:
     missing: list[MissingRun] = []
     labels: list[str] = []
     for run_dir in run_dirs:
-        config = _read_json(run_dir / "config.json")
+        config = _read_json(RunDir(run_dir).config)
         label, split = str(config.get("curriculum", "?")), str(config.get("split", "?"))
         seed = config.get("seed")
         labels.append(label)

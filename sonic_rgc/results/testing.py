@@ -1,8 +1,9 @@
 """Fabricated run and sweep directories with chosen results, for tests of the results code.
 
-They follow the layout the trainer, the evaluator and the sweep write (config.json, split.csv, DONE,
-``eval/final-<set>/levels.csv``, ``eval/step_<N>-test/levels.csv``, curriculum.csv, sweep.json), with
-the returns given by the caller, so aggregation can be checked against known answers.
+They follow the layout the trainer, the evaluator and the sweep write (:mod:`sonic_rgc.rundir`: the
+config, split, DONE marker, final and learning-curve evaluations and curriculum log of a run; and the
+sweep's sweep.json), with the returns given by the caller, so aggregation can be checked against
+known answers.
 """
 
 from __future__ import annotations
@@ -13,28 +14,17 @@ from pathlib import Path
 from typing import Any
 
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, atomic_write_text
+from sonic_rgc.rundir import CURRICULUM_COLUMNS, CURVE_LEVEL_SET, EVAL_LEVEL_COLUMNS, RunDir
 
 GAME = "SonicTheHedgehog-Genesis-v0"
 """The game of fabricated levels."""
-
-LEVELS_COLUMNS = (
-    "level",
-    "set",
-    "episodes",
-    "mean_return",
-    "std_return",
-    "min_return",
-    "max_return",
-    "completion_rate",
-    "mean_length_steps",
-)
 
 
 def write_levels_csv(path: Path, level_set: str, returns: Mapping[str, float], game: str = GAME) -> None:
     """An evaluation's levels.csv: one row per state with the given mean return."""
     with atomic_open(path, "w") as fh:
         writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(LEVELS_COLUMNS)
+        writer.writerow(EVAL_LEVEL_COLUMNS)
         for state, value in returns.items():
             writer.writerow([f"{game}/{state}", level_set, 2, value, 0.0, value, value, 0.0, 4500])
 
@@ -59,8 +49,9 @@ def write_run(
     """A finished run directory; ``train`` / ``test`` map states to mean returns (None: not evaluated);
     ``updates`` is recorded in ``metadata.json`` as the trainer does (None: no metadata)."""
     run_dir.mkdir(parents=True, exist_ok=True)
+    run = RunDir(run_dir)
     atomic_write_json(
-        run_dir / "config.json",
+        run.config,
         {
             "split": split,
             "curriculum": curriculum,
@@ -71,21 +62,23 @@ def write_run(
         },
     )
     rows = [f"{game},{s},train" for s in train_levels] + [f"{game},{s},test" for s in test_levels]
-    atomic_write_text(run_dir / "split.csv", "game,state,set\n" + "\n".join(rows) + "\n")
+    atomic_write_text(run.split, "game,state,set\n" + "\n".join(rows) + "\n")
     if updates is not None:
         metadata = {"backend": "synthetic", "learning": {"updates": updates}}
-        atomic_write_json(run_dir / "metadata.json", metadata)
+        atomic_write_json(run.metadata, metadata)
     if done:
-        atomic_write_text(run_dir / "DONE", "")
+        atomic_write_text(run.done_marker, "")
     for level_set, returns in (("train", train), ("test", test)):
         if returns is not None:
-            write_levels_csv(run_dir / "eval" / f"final-{level_set}" / "levels.csv", level_set, returns, game)
+            write_levels_csv(run.final_evaluation(level_set).levels_csv, level_set, returns, game)
     for step, returns in (curve or {}).items():
-        write_levels_csv(run_dir / "eval" / f"step_{step:012d}-test" / "levels.csv", "test", returns, game)
+        checkpoint = run.periodic_checkpoint(step).stem
+        levels_csv = run.evaluation(checkpoint, CURVE_LEVEL_SET).levels_csv
+        write_levels_csv(levels_csv, CURVE_LEVEL_SET, returns, game)
     if curriculum_rows:
-        with atomic_open(run_dir / "curriculum.csv", "w") as fh:
+        with atomic_open(run.curriculum, "w") as fh:
             writer = csv.writer(fh, lineterminator="\n")
-            writer.writerow(("step", "variable", "value", "probability"))
+            writer.writerow(CURRICULUM_COLUMNS)
             for step, state, p in curriculum_rows:
                 writer.writerow((step, "level", state, p))
     return run_dir

@@ -14,6 +14,7 @@ from tqdm import tqdm
 
 from sonic_rgc.errors import SonicRgcError
 from sonic_rgc.fsutil import DirLock, ensure_dir
+from sonic_rgc.rundir import RunDir
 from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
 from sonic_rgc.sweep.status import DiskState, RunStatus, StatusFile, disk_state
@@ -84,6 +85,7 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
     status = StatusFile(sweep_dir, plan)
     status.write()
     results: list[RunResult] = []
+    logs = {run.name: RunDir(run.root(sweep_dir)).sweep_log for run in plan.runs}
     bar = tqdm(total=len(tasks), desc="sweep", unit="run", file=sys.stderr, disable=not sys.stderr.isatty())
 
     def on_result(result: RunResult) -> None:
@@ -93,7 +95,7 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
         what = "done (already)" if result.skipped else result.state
         tqdm.write(f"[sweep] {result.name}: {what}, {result.seconds / 60:.1f} min", file=sys.stdout)
         if result.state != "done":
-            tqdm.write(f"[sweep]   see {sweep_dir / 'runs' / result.name / 'sweep.log'}", file=sys.stdout)
+            tqdm.write(f"[sweep]   see {logs[result.name]}", file=sys.stdout)
         bar.update()
 
     try:

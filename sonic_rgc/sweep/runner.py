@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import IO
 
 import sonic_rgc
+from sonic_rgc.rundir import RunDir
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan
 from sonic_rgc.sweep.status import DiskState, EvalJob, disk_state, eval_jobs
-from sonic_rgc.train.rundir import RunDir
 
 TAIL_LINES = 20
 """Lines of a failed run's log kept in status.json."""

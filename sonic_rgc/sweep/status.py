@@ -14,13 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from sonic_rgc.fsutil import atomic_write_json
+from sonic_rgc.rundir import CURVE_LEVEL_SET, FINAL_LEVEL_SETS, EvalDir, RunDir
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan
-from sonic_rgc.train.rundir import RunDir
 
 STATUS_JSON = "status.json"
-
-EVAL_RESULT = "levels.json"
-"""The file evaluate.py writes last: its presence means the evaluation finished."""
 
 
 class DiskState(str, enum.Enum):
@@ -42,17 +39,18 @@ class EvalJob:
     out_dir: Path
 
     def is_done(self) -> bool:
-        return (self.out_dir / EVAL_RESULT).exists()
+        return EvalDir(self.out_dir).is_done()
 
 
 def eval_jobs(root: Path, curve_points: int) -> list[EvalJob]:
     """The evaluations a finished run needs: final on train and test, and the kept periodic checkpoints
     on test when learning curves are asked for (known only once training is done)."""
-    eval_dir = root / "eval"
-    jobs = [EvalJob(None, levels, eval_dir / f"final-{levels}") for levels in ("train", "test")]
+    run_dir = RunDir(root)
+    jobs = [EvalJob(None, levels, run_dir.final_evaluation(levels).root) for levels in FINAL_LEVEL_SETS]
     if curve_points:
-        for checkpoint in RunDir(root).periodic_checkpoints():
-            jobs.append(EvalJob(checkpoint, "test", eval_dir / f"{checkpoint.stem}-test"))
+        for checkpoint in run_dir.periodic_checkpoints():
+            out_dir = run_dir.evaluation(checkpoint.stem, CURVE_LEVEL_SET).root
+            jobs.append(EvalJob(checkpoint, CURVE_LEVEL_SET, out_dir))
     return jobs
 
 

@@ -16,7 +16,7 @@ import torch
 
 from sonic_rgc.errors import CheckpointError
 from sonic_rgc.fsutil import atomic_write_with
-from sonic_rgc.train.rundir import RunDir
+from sonic_rgc.rundir import RunDir
 
 FORMAT = "sonic-rgc/train-checkpoint"
 """Value of the ``format`` key of every checkpoint this project writes."""

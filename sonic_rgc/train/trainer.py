@@ -2,7 +2,7 @@
 
 ``train(config, run_dir, force=...)`` starts a run; ``resume(run_dir)`` continues one from its
 newest checkpoint. Both return the run directory. See :mod:`sonic_rgc.train.loop` for the loop
-itself and :mod:`sonic_rgc.train.rundir` for what a run directory holds.
+itself and :mod:`sonic_rgc.rundir` for what a run directory holds.
 """
 
 from __future__ import annotations
@@ -31,20 +31,14 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError
 from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, load_split
+from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
 from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
 from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
 from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
 from sonic_rgc.train.metadata import run_metadata
 from sonic_rgc.train.records import CsvRecord, read_csv
-from sonic_rgc.train.rundir import (
-    CURRICULUM_COLUMNS,
-    EPISODE_COLUMNS,
-    RunDir,
-    claim_run_dir,
-    open_run_dir,
-    write_static_files,
-)
+from sonic_rgc.train.rundir import claim_run_dir, open_run_dir, write_static_files
 
 NUM_ACTIONS = 7
 """The contest's SonicDiscretizer action count."""

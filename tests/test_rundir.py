@@ -1,0 +1,65 @@
+"""The run directory's layout has one home: ``sonic_rgc.rundir``, light enough for every reader."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import sonic_rgc
+from sonic_rgc import rundir
+from sonic_rgc.rundir import RunDir
+
+PACKAGE = Path(sonic_rgc.__file__).parent
+REPO = PACKAGE.parent
+
+FILE_NAMES = rundir.RUN_FILES | {
+    rundir.EVAL_EPISODES_CSV,
+    rundir.EVAL_EPISODES_JSON,
+    rundir.EVAL_LEVELS_CSV,
+    rundir.EVAL_LEVELS_JSON,
+    RunDir(Path()).final_checkpoint.name,
+}
+ELSEWHERE = {("envs/testing.py", "metadata.json")}
+"""Same name, another file: a stable-retro game integration's metadata, not a run's."""
+
+
+def test_the_layout_module_loads_neither_numpy_torch_nor_the_harness_above_it() -> None:
+    code = (
+        "import json, sys; import sonic_rgc.rundir; "
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('numpy', 'torch', 'rainbow') "
+        "or m.startswith(('sonic_rgc.train', 'sonic_rgc.envs', 'sonic_rgc.curricula', 'sonic_rgc.sweep', "
+        "'sonic_rgc.results')))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert json.loads(out.stdout) == []
+
+
+def test_no_file_name_of_a_run_directory_is_spelled_outside_the_layout_module() -> None:
+    spelled = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        where = path.relative_to(PACKAGE).as_posix()
+        if where == "rundir.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                name = node.value.rpartition("/")[2]
+                if name in FILE_NAMES and (where, name) not in ELSEWHERE:
+                    spelled.append(f"{where}:{node.lineno}: {node.value!r}")
+    assert spelled == [], "build these paths from sonic_rgc.rundir.RunDir / EvalDir"
+
+
+def test_evaluations_are_named_by_checkpoint_stem_and_level_set(tmp_path: Path) -> None:
+    run = RunDir(tmp_path)
+    assert run.final_evaluation("test").root == tmp_path / "eval" / "final-test"
+    step = run.periodic_checkpoint(1_000)
+    assert step == tmp_path / "checkpoints" / "step_000000001000.pt"
+    for point in (step.stem, "step_000000000500"):
+        run.evaluation(point, rundir.CURVE_LEVEL_SET).root.mkdir(parents=True)
+    run.final_evaluation("test").root.mkdir()
+    assert [(n, e.root.name) for n, e in run.curve_evaluations()] == [
+        (500, "step_000000000500-test"),
+        (1_000, "step_000000001000-test"),
+    ]
