@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from rainbow.agent import RainbowAgent
-from sonic_rgc.envs import EnvFactory
+from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
@@ -27,7 +27,6 @@ from sonic_rgc.levels import Level, load_split
 from sonic_rgc.rundir import EvalDir, RunDir
 from sonic_rgc.train.checkpoint import load_checkpoint
 from sonic_rgc.train.config import POLICIES, TrainConfig
-from sonic_rgc.train.trainer import NUM_ACTIONS
 
 LEVEL_SETS = ("train", "test", "all")
 EVAL_POLICIES = (*POLICIES, "random")

@@ -33,11 +33,11 @@ def test_kept_episodes_is_ceil_and_at_least_one(epsilon, n, kept):
 def test_warmup_switch_is_decided_at_round_creation():
     curriculum = _epopt(warmup_fraction=0.5)
     warm, late = curriculum.next_round(0.4999), curriculum.next_round(0.5)
-    assert (warm.phase, late.phase) == (WARMUP, ADVERSARIAL)
+    assert (warm.kind, late.kind) == (WARMUP, ADVERSARIAL)
     returns = list(np.arange(20.0))
     assert curriculum.select(warm, returns) == [True] * 20
     assert sum(curriculum.select(late, returns)) == 4
-    assert _epopt(warmup_fraction=0.0).next_round(0.0).phase == ADVERSARIAL
+    assert _epopt(warmup_fraction=0.0).next_round(0.0).kind == ADVERSARIAL
     # Only adversarial batches are staged for filtering; warm-up batches write through.
     assert (curriculum.filters(warm), curriculum.filters(late)) == (False, True)
 

@@ -1,4 +1,5 @@
-"""sonic_rgc.curricula imports only the standard library, numpy and sonic_rgc.errors."""
+"""sonic_rgc.curricula imports only the standard library, numpy, sonic_rgc.errors and sonic_rgc.seeding
+(numpy only)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import sonic_rgc.curricula as curricula
 
 PACKAGE_DIR = Path(curricula.__file__).parent
 ALLOWED_THIRD_PARTY = {"numpy"}
-ALLOWED_PROJECT = ("sonic_rgc.errors", "sonic_rgc.curricula")
+ALLOWED_PROJECT = ("sonic_rgc.errors", "sonic_rgc.seeding", "sonic_rgc.curricula")
 
 
 def test_importing_the_package_loads_neither_torch_nor_the_environments():

@@ -167,7 +167,7 @@ def test_staleness_mixing_and_the_score_update_in_the_curriculum():
     order = []
     for _ in range(3):  # the unseen levels first, each once
         round_ = curriculum.next_round(0.0)
-        assert round_.phase == "explore"
+        assert round_.kind == "explore"
         level = round_.train_tasks[0]["level"]
         order.append(level)
         curriculum.observe(RoundOutcome(round_.round_id, (0.0,), train_scores=(given[level],)))
@@ -185,7 +185,7 @@ def test_staleness_mixing_and_the_score_update_in_the_curriculum():
     assert curriculum.metrics()["replay_probability"] == 1.0
     # A replayed level: S <- 0.5 * S + 0.5 * 0.8.
     round_ = curriculum.next_round(0.5)
-    assert round_.phase == "replay"
+    assert round_.kind == "replay"
     arm = space.index(round_.train_tasks[0])[0]
     before = curriculum.scores[arm]
     curriculum.observe(RoundOutcome(round_.round_id, (0.0,), train_scores=(0.8,)))
@@ -214,7 +214,7 @@ def test_fixed_schedule_mixes_replay_and_unseen_levels():
     np.testing.assert_allclose(curriculum.probabilities()["level"].sum(), 1.0)
     assert curriculum.replay_probability() == 0.0  # 1 of 4 seen < 0.5
     second = curriculum.next_round(0.0)
-    assert second.phase == "explore"
+    assert second.kind == "explore"
     curriculum.observe(RoundOutcome(second.round_id, (0.0,), train_scores=(0.1,)))
     seen = [space.index(r.train_tasks[0])[0] for r in (first, second)]
     unseen = [i for i in range(4) if i not in seen]

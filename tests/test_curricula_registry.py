@@ -22,10 +22,10 @@ SPACE = TaskSpace({"level": ["a", "b", "c"]})
 
 def test_names_map_to_options_and_classes():
     assert sorted(CURRICULA) == ["epopt", "joint", "plr", "rgc", "tscl"]
-    for name, (options_type, curriculum_type) in CURRICULA.items():
+    for name, curriculum_type in CURRICULA.items():
         curriculum = make_curriculum(name, SPACE, seed=1)
         assert isinstance(curriculum, curriculum_type) and curriculum.name == name
-        assert isinstance(curriculum.options, options_type)
+        assert isinstance(curriculum.options, curriculum_type.options_type)
         assert curriculum.next_round(0.0).train_tasks
 
 
@@ -93,7 +93,7 @@ def _field_docstrings(options_type: type) -> dict[str, str]:
 
 def test_every_option_is_documented_and_parsed_by_tyro(capsys):
     tyro = pytest.importorskip("tyro")
-    for options_type, _ in CURRICULA.values():
+    for options_type in (cls.options_type for cls in CURRICULA.values()):
         docs = _field_docstrings(options_type)
         assert sorted(docs) == sorted(f.name for f in dataclasses.fields(options_type))
         assert options_type() == tyro.cli(options_type, args=[])

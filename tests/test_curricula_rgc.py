@@ -31,7 +31,7 @@ def _outcome(round_, pre, post, train=None, steps=(30, 20)):
 def test_round_trains_and_evaluates_on_the_chosen_task():
     curriculum = _rgc(episodes_per_round=3)
     round_ = curriculum.next_round(0.0)
-    assert round_.phase == "bandit" and len(round_.train_tasks) == 3
+    assert round_.kind == "bandit" and len(round_.train_tasks) == 3
     assert len(set(map(str, round_.train_tasks))) == 1
     assert round_.pre_eval_tasks == round_.post_eval_tasks == round_.train_tasks
 

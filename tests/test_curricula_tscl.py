@@ -79,19 +79,19 @@ def test_boltzmann_by_hand_and_without_overflow():
 def test_warmup_plays_every_level_twice_in_rounds_of_the_least_played():
     curriculum = _tscl(seed=1)
     assert curriculum.sequential is False and curriculum.episode_score is None
-    phases, levels = [], []
+    kinds, levels = [], []
     for k in range(10):
         counts = np.bincount(levels, minlength=5)
         least = counts == counts.min()
         np.testing.assert_allclose(curriculum.probabilities()["level"], least / least.sum())
         round_ = curriculum.next_round(0.0)
-        phases.append(round_.phase)
+        kinds.append(round_.kind)
         levels.append(_level(round_))
         curriculum.observe(RoundOutcome(round_.round_id, (float(k),)))
-    assert phases == ["warmup"] * 10
+    assert kinds == ["warmup"] * 10
     assert sorted(levels[:5]) == sorted(levels[5:]) == [0, 1, 2, 3, 4]
     assert curriculum.metrics()["ready_fraction"] == 1.0
-    assert curriculum.next_round(0.1).phase == "teacher"
+    assert curriculum.next_round(0.1).kind == "teacher"
 
 
 def test_window_q_is_the_slope_of_the_last_k_returns_against_episode_index():

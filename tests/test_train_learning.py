@@ -2,16 +2,10 @@
 levels within a CI budget (real CLI in subprocesses, synthetic backend).
 
 Split: SpringYardZone.Act3 and MarbleZone.Act2 of Sonic 1 for training (GreenHillZone.Act2 held out,
-unused here). Budget: 12k agent steps on 2 workers (5.5k updates, about 4 minutes on the project's
-2-core machine), episodes cut after 150 steps without progress. The agent is scored with the policy
-it trains with (``--policy noisy``), 4 episodes per level, against uniformly random actions under the
-same preprocessing, 12 episodes per level.
-
-Measured on the project's machine (mean over the two levels): random 815; the trained agent 1,669
-(seed 0) and 2,360 (seed 1), i.e. 2.0x and 2.9x. The same agents scored greedily with the noisy
-layers at their mean weights reach only 1,051 and 562: at this budget the deterministic mean-weight
-policy stalls at walls that the noise carries the agent over.
-"""
+unused here). Budget: 12k agent steps on 2 workers, episodes cut after 150 steps without progress.
+The agent is scored with the policy it trains with (``--policy noisy``), 4 episodes per level,
+against uniformly random actions under the same preprocessing, 12 episodes per level. The margin
+was set below the measured ratios, which are in docs/results/fair-loop.md."""
 
 from __future__ import annotations
 
@@ -34,7 +28,7 @@ STALL_LIMIT_STEPS = 150
 EVAL_EPISODES = 4
 RANDOM_EPISODES = 12
 MARGIN = 1.5
-"""The trained agent's mean greedy return must exceed the random policy's by this factor."""
+"""The trained agent's mean return (noisy policy) must exceed the random policy's by this factor."""
 
 
 def random_policy_return(level: str, episodes: int, seed: int = 0) -> float:

@@ -61,7 +61,7 @@ class Recorder:
         self.saves.append(
             {
                 "step": loop.counters.train_steps,
-                "busy": sum(s.episode is not None for s in loop.slots),
+                "busy": sum(lane.episode is not None for lane in loop.lanes),
                 "open_replay_episodes": loop.replay.open_episodes,
                 "rounds_in_flight": len(loop.rounds),
             }
@@ -98,7 +98,7 @@ def run_loop(
         ref.append(loop)
         if before_run is not None:
             before_run(loop, workers)
-        loop.run()
+        loop.run_to_budget()
     return loop, recorder, curriculum
 
 
@@ -128,7 +128,7 @@ def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() ->
 
 def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
     loop, rec, curriculum = run_loop("rgc", total_steps=60, options={"episodes_per_round": 2})
-    kinds = [e.episode.phase for e in rec.episodes]
+    kinds = [e.episode.stage for e in rec.episodes]
     assert loop.counters.train_steps == 60
     # Three rounds trained (2 episodes x 10 steps each); the budget ran out before the third
     # round's post-evaluation, so two rounds were observed.
@@ -137,7 +137,7 @@ def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
     assert loop.counters.eval_steps == 10 * EPISODE_STEPS
     assert len(loop.replay) == 6 * EPISODE_STEPS
     # A round's phases run in order: pre-evaluation, training, post-evaluation.
-    first_round = [e.episode.phase for e in rec.episodes if e.episode.round_id == 0]
+    first_round = [e.episode.stage for e in rec.episodes if e.episode.round_id == 0]
     assert first_round == ["pre_eval", "pre_eval", "train", "train", "post_eval", "post_eval"]
     assert curriculum.eval_steps == 8 * EPISODE_STEPS  # the observed rounds' evaluations
 
@@ -216,7 +216,7 @@ def test_evaluation_episodes_can_be_cut_short() -> None:
             eval_max_steps=3,
         )
         ref.append(loop)
-        loop.run()
+        loop.run_to_budget()
     evals = [e for e in recorder.episodes if not e.episode.is_train]
     trains = [e for e in recorder.episodes if e.episode.is_train]
     assert evals and all(e.length_steps == 3 for e in evals)
@@ -278,7 +278,7 @@ def run_synthetic(
             eval_seed=11,
         )
         ref.append(loop)
-        loop.run()
+        loop.run_to_budget()
     return loop, recorder, outcomes
 
 

@@ -207,7 +207,7 @@ class Round:
     """Greedy evaluation episodes to run before training; their transitions never enter the replay."""
     post_eval_tasks: tuple[Task, ...] = ()
     """Greedy evaluation episodes to run after training; their transitions never enter the replay."""
-    phase: str = ""
+    kind: str = ""
     """What kind of round this is, for logs and for the curriculum's own ``select``: ``"uniform"``
     (Joint), ``"warmup"`` / ``"adversarial"`` (EPOpt), ``"bandit"`` (RgC), ``"explore"`` / ``"replay"``
     (PLR: an unseen level, or a seen one drawn by score and staleness), ``"warmup"`` / ``"teacher"``

@@ -29,7 +29,7 @@ class EpisodeCurriculum(Curriculum):
     """Base of the one-episode-per-round curricula: the pending round, arms, marginals, state.
 
     Subclasses implement :meth:`_arm_probabilities` (the next episode's distribution over all
-    tasks), :meth:`_choose` (draw the next arm with ``self._rng`` and its round phase),
+    tasks), :meth:`_choose` (draw the next arm with ``self._rng`` and its round kind),
     :meth:`_learn_episode`, and :meth:`_arm_state` / :meth:`_load_arm_state`.
     """
 
@@ -39,7 +39,7 @@ class EpisodeCurriculum(Curriculum):
         super().__init__(task_space, seed, options)
         self.num_arms = self.task_space.num_tasks
         self._pending: dict[int, tuple[int, str]] = {}
-        """round_id -> (arm, phase) of the rounds issued and not yet observed."""
+        """round_id -> (arm, round kind) of the rounds issued and not yet observed."""
 
     def probabilities(self) -> dict[str, np.ndarray]:
         """Each variable's marginal of the distribution the next training episode is drawn from."""
@@ -51,16 +51,16 @@ class EpisodeCurriculum(Curriculum):
 
     def pending_rounds(self) -> list[Round]:
         """The rounds issued but not yet observed, in issue order (e.g. after restoring a checkpoint)."""
-        return [self._build_round(rid, arm, phase) for rid, (arm, phase) in sorted(self._pending.items())]
+        return [self._build_round(rid, arm, kind) for rid, (arm, kind) in sorted(self._pending.items())]
 
     def _make_round(self, round_id: int, progress: float) -> Round:
-        arm, phase = self._choose()
-        self._pending[round_id] = (int(arm), phase)
-        return self._build_round(round_id, int(arm), phase)
+        arm, kind = self._choose()
+        self._pending[round_id] = (int(arm), kind)
+        return self._build_round(round_id, int(arm), kind)
 
-    def _build_round(self, round_id: int, arm: int, phase: str) -> Round:
+    def _build_round(self, round_id: int, arm: int, kind: str) -> Round:
         task = self.task_space.task(self.task_space.choice_at(arm))
-        return Round(round_id=round_id, train_tasks=(task,), phase=phase)
+        return Round(round_id=round_id, train_tasks=(task,), kind=kind)
 
     def _learn(self, outcome: RoundOutcome) -> None:
         if outcome.round_id not in self._pending:
@@ -79,8 +79,8 @@ class EpisodeCurriculum(Curriculum):
 
     def _extra_state(self) -> dict[str, Any]:
         pending = [
-            {"round_id": rid, "arm": arm, "phase": phase}
-            for rid, (arm, phase) in sorted(self._pending.items())
+            {"round_id": rid, "arm": arm, "kind": kind}
+            for rid, (arm, kind) in sorted(self._pending.items())
         ]
         return {"pending": pending, "arms": self._arm_state()}
 
@@ -91,7 +91,7 @@ class EpisodeCurriculum(Curriculum):
                 arm = int(raw["arm"])
                 if not 0 <= arm < self.num_arms:
                     raise ValueError(f"pending arm {arm} outside 0..{self.num_arms - 1}")
-                pending[int(raw["round_id"])] = (arm, str(raw["phase"]))
+                pending[int(raw["round_id"])] = (arm, str(raw["kind"]))
             arms = extra["arms"]
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(
@@ -118,7 +118,7 @@ class EpisodeCurriculum(Curriculum):
 
     @abstractmethod
     def _choose(self) -> tuple[int, str]:
-        """Draw the next arm (with ``self._rng``) and name the round's phase; update sampling counters."""
+        """Draw the next arm (with ``self._rng``) and name the round's kind; update sampling counters."""
 
     @abstractmethod
     def _learn_episode(self, arm: int, train_return: float, score: float | None, episode_index: int) -> None:

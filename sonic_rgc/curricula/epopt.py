@@ -7,7 +7,7 @@ does (ceil(epsilon * N) episodes, at least one). The paper: adversarial from hal
 epsilon = 0.2, N = 20.
 
 The phase is decided when a round is created, from the ``progress`` given to ``next_round``, and
-travels in ``Round.phase``, so ``select`` needs nothing but the round and its returns. Ties between
+travels in ``Round.kind``, so ``select`` needs nothing but the round and its returns. Ties between
 equal returns are broken by a generator seeded with (seed, round_id): the same round always keeps
 the same episodes, whatever order the trainer selects prefetched rounds in.
 """
@@ -22,6 +22,7 @@ import numpy as np
 
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.curricula.checks import check_fraction, check_positive_int
+from sonic_rgc.seeding import derived_rng
 
 WARMUP = "warmup"
 ADVERSARIAL = "adversarial"
@@ -66,7 +67,7 @@ class EPOpt(Curriculum):
 
     def filters(self, round: Round) -> bool:
         """Only adversarial batches are filtered; warm-up batches write through like Joint's."""
-        return round.phase == ADVERSARIAL
+        return round.kind == ADVERSARIAL
 
     def probabilities(self) -> dict[str, np.ndarray]:
         """Uniform over each variable's values (EPOpt filters episodes, it does not steer sampling)."""
@@ -76,9 +77,9 @@ class EPOpt(Curriculum):
         """All episodes in a warm-up round; the ceil(eps * N) lowest returns in an adversarial one."""
         self._check_returns(round, train_returns)
         n = len(round.train_tasks)
-        if round.phase != ADVERSARIAL:
+        if round.kind != ADVERSARIAL:
             return [True] * n
-        tie_rng = np.random.default_rng((self.seed, _TIE_STREAM, round.round_id))
+        tie_rng = derived_rng(self.seed, _TIE_STREAM, round.round_id)
         tie_break = tie_rng.permutation(n)
         order = np.lexsort((tie_break, np.asarray(train_returns, dtype=np.float64)))
         keep = np.zeros(n, dtype=bool)
@@ -95,8 +96,8 @@ class EPOpt(Curriculum):
 
     def _make_round(self, round_id: int, progress: float) -> Round:
         tasks = tuple(self.task_space.uniform_task(self._rng) for _ in range(self.options.batch_episodes))
-        phase = WARMUP if progress < self.options.warmup_fraction else ADVERSARIAL
-        return Round(round_id=round_id, train_tasks=tasks, phase=phase)
+        kind = WARMUP if progress < self.options.warmup_fraction else ADVERSARIAL
+        return Round(round_id=round_id, train_tasks=tasks, kind=kind)
 
     def _learn(self, outcome: RoundOutcome) -> None:
         """EPOpt's choices ignore outcomes (the filtering happens in :meth:`select`)."""

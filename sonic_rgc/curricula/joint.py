@@ -39,7 +39,7 @@ class JointSampling(Curriculum):
 
     def _make_round(self, round_id: int, progress: float) -> Round:
         tasks = tuple(self.task_space.uniform_task(self._rng) for _ in range(self.options.episodes_per_round))
-        return Round(round_id=round_id, train_tasks=tasks, phase="uniform")
+        return Round(round_id=round_id, train_tasks=tasks, kind="uniform")
 
     def _learn(self, outcome: RoundOutcome) -> None:
         """Joint sampling ignores outcomes (the base class counts steps and episodes)."""

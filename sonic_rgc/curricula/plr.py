@@ -232,10 +232,10 @@ class PrioritizedLevelReplay(EpisodeCurriculum):
 
     def _choose(self) -> tuple[int, str]:
         arm = int(self._rng.choice(self.num_arms, p=self._arm_probabilities()))
-        phase = REPLAY if self.seen[arm] else EXPLORE
+        kind = REPLAY if self.seen[arm] else EXPLORE
         self.staleness += 1
         self.staleness[arm] = 0
-        return arm, phase
+        return arm, kind
 
     def _learn_episode(self, arm: int, train_return: float, score: float | None, episode_index: int) -> None:
         assert score is not None  # the base class refuses an outcome without scores

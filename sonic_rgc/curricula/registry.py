@@ -4,32 +4,27 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import Any
 
 from sonic_rgc.curricula.base import Curriculum, TaskSpace
-from sonic_rgc.curricula.epopt import EPOpt, EPOptOptions
-from sonic_rgc.curricula.joint import JointOptions, JointSampling
-from sonic_rgc.curricula.plr import PLROptions, PrioritizedLevelReplay
-from sonic_rgc.curricula.rgc import RewardGuidedCurriculum, RgCOptions
-from sonic_rgc.curricula.tscl import TeacherStudentCurriculum, TSCLOptions
+from sonic_rgc.curricula.epopt import EPOpt
+from sonic_rgc.curricula.joint import JointSampling
+from sonic_rgc.curricula.plr import PrioritizedLevelReplay
+from sonic_rgc.curricula.rgc import RewardGuidedCurriculum
+from sonic_rgc.curricula.tscl import TeacherStudentCurriculum
 from sonic_rgc.errors import ConfigError
 
-
-class CurriculumEntry(NamedTuple):
-    """A registered curriculum: its options dataclass (tyro-ready) and its class."""
-
-    options_type: type
-    curriculum_type: type[Curriculum]
-
-
-CURRICULA: dict[str, CurriculumEntry] = {
-    "joint": CurriculumEntry(JointOptions, JointSampling),
-    "epopt": CurriculumEntry(EPOptOptions, EPOpt),
-    "rgc": CurriculumEntry(RgCOptions, RewardGuidedCurriculum),
-    "plr": CurriculumEntry(PLROptions, PrioritizedLevelReplay),
-    "tscl": CurriculumEntry(TSCLOptions, TeacherStudentCurriculum),
+CURRICULA: dict[str, type[Curriculum]] = {
+    cls.name: cls
+    for cls in (
+        JointSampling,
+        EPOpt,
+        RewardGuidedCurriculum,
+        PrioritizedLevelReplay,
+        TeacherStudentCurriculum,
+    )
 }
-"""Name -> (options dataclass, curriculum class)."""
+"""Name -> curriculum class; each class names its own options dataclass (``options_type``)."""
 
 
 def make_options(name: str, options: Any = None) -> Any:
@@ -52,11 +47,10 @@ def make_options(name: str, options: Any = None) -> Any:
 
 def make_curriculum(name: str, task_space: TaskSpace, seed: int, options: Any = None) -> Curriculum:
     """Build curriculum ``name`` over ``task_space``, seeded by ``seed``, with the given options."""
-    entry = _entry(name)
-    return entry.curriculum_type(task_space, seed, make_options(name, options))
+    return _entry(name)(task_space, seed, make_options(name, options))
 
 
-def _entry(name: str) -> CurriculumEntry:
+def _entry(name: str) -> type[Curriculum]:
     try:
         return CURRICULA[name]
     except (KeyError, TypeError):

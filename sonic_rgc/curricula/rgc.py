@@ -56,6 +56,7 @@ from sonic_rgc.curricula.base import (
 from sonic_rgc.curricula.checks import check_fraction, check_number, check_positive_int
 from sonic_rgc.curricula.exp3s import MultiExp3S, PayoffScaler
 from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.seeding import derive_seed, derived_rng
 
 EvalScope = Literal["chosen", "distribution"]
 EVAL_SCOPES: tuple[str, ...] = ("chosen", "distribution")
@@ -108,8 +109,8 @@ class RewardGuidedCurriculum(Curriculum):
         super().__init__(task_space, seed, options)
         opts = self.options
         self.bandit = self._new_bandit()
-        self.scaler = PayoffScaler(opts.reservoir_size, seed=self._derived_seed(_SCALER_STREAM))
-        self._eval_rng = np.random.default_rng((self.seed, _EVAL_STREAM))
+        self.scaler = PayoffScaler(opts.reservoir_size, seed=derive_seed(self.seed, _SCALER_STREAM))
+        self._eval_rng = derived_rng(self.seed, _EVAL_STREAM)
         self._pending: tuple[int, Choice, tuple[Choice, ...]] | None = None
         self._last_raw_payoff = float("nan")
         self._last_scaled_payoff = float("nan")
@@ -159,7 +160,7 @@ class RewardGuidedCurriculum(Curriculum):
             train_tasks=tuple(dict(task) for _ in range(k)),
             pre_eval_tasks=eval_tasks,
             post_eval_tasks=tuple(dict(t) for t in eval_tasks),
-            phase="bandit",
+            kind="bandit",
         )
 
     def _learn(self, outcome: RoundOutcome) -> None:
@@ -240,11 +241,8 @@ class RewardGuidedCurriculum(Curriculum):
             epsilon=opts.epsilon,
             beta=opts.beta,
             eta=opts.eta,
-            seed=self._derived_seed(_BANDIT_STREAM),
+            seed=derive_seed(self.seed, _BANDIT_STREAM),
         )
-
-    def _derived_seed(self, stream: int) -> int:
-        return int(np.random.SeedSequence((self.seed, stream)).generate_state(1)[0])
 
 
 def _nan_to_none(value: float) -> float | None:

@@ -19,8 +19,8 @@ Q starts at 0.
 
 **Levels with too few returns**: a slope needs two returns, and so does a change of return. While any
 level has fewer than two, the next episode is drawn uniformly among the levels with the fewest
-returns (phase ``"warmup"``), so every level is played once, in random order, then once more; after
-that the teacher chooses (phase ``"teacher"``). The first return on a level only records r_prev.
+returns (round kind ``"warmup"``), so every level is played once, in random order, then once more; after
+that the teacher chooses (round kind ``"teacher"``). The first return on a level only records r_prev.
 
 ``temperature`` is in the units of ``|Q|``: return per episode index (Window) or return per visit
 (Online). Contest returns run to about 10,000 per level, so Boltzmann selection needs a temperature on
@@ -163,8 +163,8 @@ class TeacherStudentCurriculum(EpisodeCurriculum):
         return self.teacher_probabilities()
 
     def _choose(self) -> tuple[int, str]:
-        phase = WARMUP if self.in_warmup() else TEACHER
-        return int(self._rng.choice(self.num_arms, p=self._arm_probabilities())), phase
+        kind = WARMUP if self.in_warmup() else TEACHER
+        return int(self._rng.choice(self.num_arms, p=self._arm_probabilities())), kind
 
     def _learn_episode(self, arm: int, train_return: float, score: float | None, episode_index: int) -> None:
         opts = self.options

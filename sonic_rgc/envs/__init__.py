@@ -15,6 +15,7 @@ import gymnasium as gym
 from gymnasium.wrappers import TimeLimit
 
 from sonic_rgc.envs.wrappers import (
+    NUM_ACTIONS,
     AllowBacktracking,
     FrameStack,
     LevelMonitor,
@@ -133,4 +134,4 @@ class EnvFactory:
         return make_env(level, backend=self.backend, seed=seed, options=self.options)
 
 
-__all__ = ["BACKENDS", "EnvFactory", "EnvOptions", "make_env", "make_raw_env", "wrap_contest"]
+__all__ = ["BACKENDS", "NUM_ACTIONS", "EnvFactory", "EnvOptions", "make_env", "make_raw_env", "wrap_contest"]

@@ -28,9 +28,10 @@ import numpy as np
 
 from sonic_rgc.errors import EnvFault, SonicRgcError
 from sonic_rgc.levels import Level
+from sonic_rgc.seeding import derive_seed
 
-EnvFactory = Callable[[Level, int], gym.Env]
-"""Picklable ``(level, seed) -> env``, e.g. ``functools.partial(make_env, backend="retro")``."""
+EnvBuilder = Callable[[Level, int], gym.Env]
+"""What builds a worker's env: a picklable ``(level, seed) -> env`` such as ``sonic_rgc.envs.EnvFactory``."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class StepResult:
 
 def worker_seed(seed: int, index: int, generation: int, build: int) -> int:
     """Seed of the ``build``-th env of worker ``index`` in its ``generation``-th process."""
-    return int(np.random.SeedSequence([seed, index, generation, build]).generate_state(1)[0])
+    return derive_seed(seed, "worker", index, generation, build)
 
 
 TRANSPORTS = ("shm", "pipe")
@@ -119,7 +120,7 @@ class _WorkerObs:
             self._shm = None
 
 
-def _worker_main(conn: Connection, factory: EnvFactory, seed: int, index: int, generation: int) -> None:
+def _worker_main(conn: Connection, factory: EnvBuilder, seed: int, index: int, generation: int) -> None:
     """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes."""
     cv2.setNumThreads(1)  # one worker per core: OpenCV's own thread pool would only oversubscribe
     env: gym.Env | None = None
@@ -216,7 +217,7 @@ class EnvWorkers:
 
     def __init__(
         self,
-        env_factory: EnvFactory,
+        env_factory: EnvBuilder,
         num_envs: int,
         seed: int,
         *,

@@ -31,6 +31,9 @@ SONIC_ACTIONS: tuple[tuple[str, ...], ...] = (
 )
 """The contest's 7 button combinations (no no-op), in the baselines' order."""
 
+NUM_ACTIONS = len(SONIC_ACTIONS)
+"""Size of the discrete action space every Sonic env of this harness has (SonicDiscretizer's)."""
+
 
 class SonicDiscretizer(gym.ActionWrapper):
     """Discrete(7) actions mapped to the raw env's button arrays (built from its ``buttons`` list)."""
@@ -47,7 +50,7 @@ class SonicDiscretizer(gym.ActionWrapper):
             for button in combo:
                 array[buttons.index(button)] = 1
             self._button_arrays.append(array)
-        self.action_space = gym.spaces.Discrete(len(SONIC_ACTIONS))
+        self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
 
     def action(self, action: int) -> np.ndarray:
         return self._button_arrays[int(action)].copy()

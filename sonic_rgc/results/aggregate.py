@@ -20,7 +20,6 @@ global state afterwards.
 from __future__ import annotations
 
 import contextlib
-import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +29,7 @@ import numpy as np
 from sonic_rgc.results.errors import NoJointError, NoResultsError, ResultsError
 from sonic_rgc.results.load import JOINT_LABEL, RunResult, SweepResults
 from sonic_rgc.rundir import FINAL_LEVEL_SETS
+from sonic_rgc.seeding import derive_seed
 
 DEFAULT_REPS = 2_000
 """Bootstrap replications per interval."""
@@ -93,8 +93,7 @@ def seeded_global_numpy(seed: int) -> Iterator[None]:
 
 
 def _row_seed(seed: int, key: Sequence[str]) -> int:
-    entropy = [seed, *(zlib.crc32(part.encode()) for part in key)]
-    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
+    return derive_seed(seed, *key)
 
 
 def ratio_of_means(scores: np.ndarray, joint: np.ndarray) -> np.ndarray:

@@ -22,13 +22,13 @@ import torch
 from rainbow.agent import RainbowAgent, resolve_device
 from rainbow.config import get_preset
 from sonic_rgc.curricula.registry import make_curriculum
-from sonic_rgc.envs import EnvFactory, EnvOptions
+from sonic_rgc.envs import NUM_ACTIONS, EnvFactory, EnvOptions
 from sonic_rgc.envs.transport_bench import lockstep_rate
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import load_split
 from sonic_rgc.train.config import learner_threads
 from sonic_rgc.train.loop import Counters, LoopHooks, TrainingLoop
-from sonic_rgc.train.trainer import NUM_ACTIONS, level_task_space
+from sonic_rgc.train.trainer import level_task_space
 
 
 @dataclasses.dataclass
@@ -91,7 +91,7 @@ def measure(
             level_of=lambda task: task["level"],
             hooks=hooks,
         )
-        loop.run()
+        loop.run_to_budget()
         elapsed = time.perf_counter() - marks["start"]
     end_to_end = (counters.train_steps - marks["start_steps"]) / elapsed
     agent.learn()

@@ -7,14 +7,14 @@ touch the replay. The agent's updates for one iteration's training steps run whi
 emulate the next iteration (``step_async`` / ``step_wait``), so learning and emulation overlap; the
 order of actions, transitions and updates is still fixed by the seed.
 
-A round runs its phases in order (pre-evaluation, training, post-evaluation), each phase's episodes
+A round runs its stages in order (pre-evaluation, training, post-evaluation), each stage's episodes
 in parallel across workers; non-sequential curricula (Joint, EPOpt) have several rounds in flight so
 no worker idles.
 
 Equal learning for every curriculum. Training transitions write through to the replay as they are
 played, except in a round the curriculum ``filters`` (EPOpt's adversarial batches): those episodes
 are staged (:mod:`sonic_rgc.train.staging`) and committed or dropped whole when the round's training
-phase ends (the curriculum's ``select``). The agent starts learning when the replay holds
+stage ends (the curriculum's ``select``). The agent starts learning when the replay holds
 ``learning_starts_transitions`` and from then on owes an update per ``update_period_steps`` training
 steps whatever the data rule, so every curriculum makes the same number of updates for a budget.
 
@@ -42,20 +42,17 @@ import numpy as np
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.envs.vector import EnvWorkers, StepResult
 from sonic_rgc.levels import Level
+from sonic_rgc.seeding import derive_seed
 from sonic_rgc.train.scoring import episode_score
 from sonic_rgc.train.staging import StagedEpisode
 
-PHASES = ("pre_eval", "train", "post_eval")
-"""A round's phases, run in this order; a phase with no episodes is skipped."""
-
-_EVAL_SEED_STREAM = 0x455645
-"""Entropy word separating the evaluation episodes' seeds from every other stream of the run."""
-
+STAGES = ("pre_eval", "train", "post_eval")
+"""A round's stages, run in this order; a stage with no episodes is skipped."""
 
 def evaluation_seed(base_seed: int, round_id: int, index: int) -> int:
     """The env and noise seed of the ``index``-th evaluation episode of round ``round_id``: the same
     before and after training, so the pair differs only by what was learned in between."""
-    return int(np.random.SeedSequence([base_seed, _EVAL_SEED_STREAM, round_id, index]).generate_state(1)[0])
+    return derive_seed(base_seed, "evaluation episode", round_id, index)
 
 
 @dataclass
@@ -63,7 +60,8 @@ class Episode:
     """One scheduled episode of a round."""
 
     round_id: int
-    phase: str
+    stage: str
+    """``pre_eval``, ``train`` or ``post_eval``: where in its round the episode is played."""
     index: int
     level: Level
     seed: int | None = None
@@ -71,7 +69,7 @@ class Episode:
 
     @property
     def is_train(self) -> bool:
-        return self.phase == "train"
+        return self.stage == "train"
 
 
 @dataclass
@@ -89,20 +87,20 @@ class FinishedEpisode:
     """Training episodes: whether it entered the replay (None for evaluation episodes)."""
 
 
-class RoundRun:
-    """Book-keeping of one round in flight: its current phase, queued episodes, returns and steps."""
+class RoundInFlight:
+    """Book-keeping of one round in flight: its current stage, queued episodes, returns and steps."""
 
     def __init__(
         self,
         round_: Round,
         level_of: Callable[[Any], Level],
         *,
-        staged: bool,
+        filtered: bool,
         learning_started: bool,
         eval_seed: int,
     ) -> None:
         self.round = round_
-        self.staged = staged
+        self.filtered = filtered
         """The curriculum filters this round: its training episodes wait in StagedEpisodes."""
         self.learning_started = learning_started
         self.tasks = {
@@ -119,43 +117,43 @@ class RoundRun:
         self.eval_steps = 0
         self.pending: collections.deque[Episode] = collections.deque()
         self.running = 0
-        self.phase_index = -1
+        self.stage_index = -1
         self._level_of = level_of
         self._eval_seed = eval_seed
         self.advance()
 
     @property
-    def phase(self) -> str | None:
-        return PHASES[self.phase_index] if self.phase_index < len(PHASES) else None
+    def stage(self) -> str | None:
+        return STAGES[self.stage_index] if self.stage_index < len(STAGES) else None
 
     @property
     def finished(self) -> bool:
-        return self.phase is None
+        return self.stage is None
 
     def advance(self) -> None:
-        """Move to the next phase that has episodes and queue them."""
-        self.phase_index += 1
-        while self.phase is not None and not self.tasks[self.phase]:
-            self.phase_index += 1
-        if self.phase is not None:
+        """Move to the next stage that has episodes and queue them."""
+        self.stage_index += 1
+        while self.stage is not None and not self.tasks[self.stage]:
+            self.stage_index += 1
+        if self.stage is not None:
             rid = self.round.round_id
             self.pending.extend(
                 Episode(
                     rid,
-                    self.phase,
+                    self.stage,
                     i,
                     self._level_of(task),
-                    None if self.phase == "train" else evaluation_seed(self._eval_seed, rid, i),
+                    None if self.stage == "train" else evaluation_seed(self._eval_seed, rid, i),
                 )
-                for i, task in enumerate(self.tasks[self.phase])
+                for i, task in enumerate(self.tasks[self.stage])
             )
 
-    def phase_complete(self) -> bool:
+    def stage_complete(self) -> bool:
         return not self.pending and self.running == 0
 
     def outcome(self) -> RoundOutcome:
-        def done(phase: str) -> tuple[float, ...]:
-            return tuple(float(r) for r in self.returns[phase] if r is not None)
+        def done(stage: str) -> tuple[float, ...]:
+            return tuple(float(r) for r in self.returns[stage] if r is not None)
 
         scores = tuple(float(s) for s in self.scores if s is not None)
 
@@ -172,11 +170,12 @@ class RoundRun:
 
 
 @dataclass
-class Slot:
-    """One env worker's current episode."""
+class Lane:
+    """What one env worker is playing: its episode, the round in flight it belongs to, and where the
+    episode's transitions go (the replay, a staging buffer, a scoring tape)."""
 
     episode: Episode | None = None
-    round_run: RoundRun | None = None
+    flight: RoundInFlight | None = None
     obs: np.ndarray | None = None
     handle: int | None = None
     """A write-through training episode's replay handle."""
@@ -256,8 +255,8 @@ class TrainingLoop:
         self.eval_max_steps = eval_max_steps
         self.eval_greedy = eval_greedy
         self.eval_seed = eval_seed
-        self.slots = [Slot() for _ in range(workers.num_envs)]
-        self.rounds: list[RoundRun] = []
+        self.lanes = [Lane() for _ in range(workers.num_envs)]
+        self.rounds: list[RoundInFlight] = []
         self.draining = False
         self._pending_train_steps = 0
         self._restarts_seen = workers.restarts
@@ -277,58 +276,58 @@ class TrainingLoop:
             return False
         return not (self.curriculum.sequential and self.rounds)
 
-    def _next_episode(self) -> tuple[Episode, RoundRun] | None:
-        for run in self.rounds:
-            if run.pending:
-                return run.pending.popleft(), run
+    def _next_episode(self) -> tuple[Episode, RoundInFlight] | None:
+        for flight in self.rounds:
+            if flight.pending:
+                return flight.pending.popleft(), flight
         if self._may_start_round():
             round_ = self.curriculum.next_round(self.progress())
-            run = RoundRun(
+            flight = RoundInFlight(
                 round_,
                 self.level_of,
-                staged=self.curriculum.filters(round_),
+                filtered=self.curriculum.filters(round_),
                 learning_started=self.agent.learning_started,
                 eval_seed=self.eval_seed,
             )
-            self.rounds.append(run)
-            return run.pending.popleft(), run
+            self.rounds.append(flight)
+            return flight.pending.popleft(), flight
         return None
 
     def _fill_free_slots(self) -> None:
         assignments: dict[int, Level] = {}
         seeds: dict[int, int] = {}
-        for index, slot in enumerate(self.slots):
-            if slot.episode is not None:
+        for index, lane in enumerate(self.lanes):
+            if lane.episode is not None:
                 continue
             nxt = self._next_episode()
             if nxt is None:
                 break
-            slot.episode, slot.round_run = nxt
-            slot.round_run.running += 1
-            assignments[index] = slot.episode.level
-            if slot.episode.seed is not None:
-                seeds[index] = slot.episode.seed
+            lane.episode, lane.flight = nxt
+            lane.flight.running += 1
+            assignments[index] = lane.episode.level
+            if lane.episode.seed is not None:
+                seeds[index] = lane.episode.seed
         if not assignments:
             return
         for index, obs in self.workers.reset(assignments, seeds).items():
-            slot = self.slots[index]
-            slot.obs, slot.steps = obs, 0
-            if not slot.episode.is_train:
+            lane = self.lanes[index]
+            lane.obs, lane.steps = obs, 0
+            if not lane.episode.is_train:
                 if not self.eval_greedy:
-                    slot.noise = self.agent.noise_stream(slot.episode.seed)
-            elif slot.round_run.staged:
-                slot.staged = StagedEpisode(obs)
+                    lane.noise = self.agent.noise_stream(lane.episode.seed)
+            elif lane.flight.filtered:
+                lane.staged = StagedEpisode(obs)
             else:
-                slot.handle = self.replay.start_episode(obs)
-            if slot.episode.is_train and self.score_kind is not None:
-                slot.tape = slot.staged or StagedEpisode(obs)
+                lane.handle = self.replay.start_episode(obs)
+            if lane.episode.is_train and self.score_kind is not None:
+                lane.tape = lane.staged or StagedEpisode(obs)
         self._count_restarts()
 
     # --- one iteration --------------------------------------------------------------------------
     def _train_actions(self, indices: list[int]) -> dict[int, int]:
         if not indices:
             return {}
-        batch = np.stack([self.slots[i].obs for i in indices])
+        batch = np.stack([self.lanes[i].obs for i in indices])
         return dict(zip(indices, (int(a) for a in self.agent.act(batch)), strict=True))
 
     def _eval_actions(self, indices: list[int]) -> dict[int, int]:
@@ -336,18 +335,18 @@ class TrainingLoop:
         observations, the weights and its own noise (common random numbers)."""
         actions = {}
         for i in indices:
-            slot = self.slots[i]
-            obs = slot.obs[None]
-            if slot.noise is None:
+            lane = self.lanes[i]
+            obs = lane.obs[None]
+            if lane.noise is None:
                 actions[i] = int(self.agent.act(obs, greedy=True)[0])
             else:
-                actions[i] = int(self.agent.act_noisy(obs, slot.noise)[0])
+                actions[i] = int(self.agent.act_noisy(obs, lane.noise)[0])
         return actions
 
     def _iterate(self) -> None:
-        busy = [i for i, s in enumerate(self.slots) if s.episode is not None]
-        train = [i for i in busy if self.slots[i].episode.is_train]
-        evals = [i for i in busy if not self.slots[i].episode.is_train]
+        busy = [i for i, s in enumerate(self.lanes) if s.episode is not None]
+        train = [i for i in busy if self.lanes[i].episode.is_train]
+        evals = [i for i in busy if not self.lanes[i].episode.is_train]
         remaining = self.remaining_steps()
         if self.charge_eval_steps:
             evals = evals[: max(0, remaining)]
@@ -378,134 +377,134 @@ class TrainingLoop:
         self._restarts_seen = restarts
 
     def _handle_result(self, index: int, action: int, result: StepResult) -> None:
-        slot = self.slots[index]
-        episode, run = slot.episode, slot.round_run
-        slot.steps += 1
+        lane = self.lanes[index]
+        episode, flight = lane.episode, lane.flight
+        lane.steps += 1
         if episode.is_train:
             self.counters.train_steps += 1
-            run.train_steps += 1
+            flight.train_steps += 1
         else:
             self.counters.eval_steps += 1
-            run.eval_steps += 1
+            flight.eval_steps += 1
         if result.failed:
-            self._retry(slot)
+            self._retry(lane)
             return
         r = result
-        if slot.staged is not None:
-            slot.staged.add(action, r.reward, r.obs, r.terminated, r.truncated)
-        elif slot.handle is not None:
-            self.replay.add(slot.handle, action, r.reward, r.obs, r.terminated, r.truncated)
+        if lane.staged is not None:
+            lane.staged.add(action, r.reward, r.obs, r.terminated, r.truncated)
+        elif lane.handle is not None:
+            self.replay.add(lane.handle, action, r.reward, r.obs, r.terminated, r.truncated)
             self.counters.transitions_written += 1
             if r.done:
-                slot.handle = None
-        if slot.tape is not None and slot.tape is not slot.staged:
-            slot.tape.add(action, r.reward, r.obs, r.terminated, r.truncated)
-        slot.obs = result.obs
+                lane.handle = None
+        if lane.tape is not None and lane.tape is not lane.staged:
+            lane.tape.add(action, r.reward, r.obs, r.terminated, r.truncated)
+        lane.obs = result.obs
         if result.done:
-            self._finish(slot, result.info)
-        elif not episode.is_train and 0 < self.eval_max_steps <= slot.steps:
-            cut = {"episode": {"return": result.info["contest_return"], "length": slot.steps}}
-            self._finish(slot, cut)
+            self._finish(lane, result.info)
+        elif not episode.is_train and 0 < self.eval_max_steps <= lane.steps:
+            cut = {"episode": {"return": result.info["contest_return"], "length": lane.steps}}
+            self._finish(lane, cut)
 
-    def _retry(self, slot: Slot) -> None:
+    def _retry(self, lane: Lane) -> None:
         """A worker died mid-episode: drop what it gathered (a write-through episode keeps the
         transitions it already wrote) and run that episode again."""
-        self._drop_episode_data(slot)
+        self._drop_episode_data(lane)
         self.counters.failed_episodes += 1
-        slot.round_run.pending.appendleft(slot.episode)
-        slot.round_run.running -= 1
-        self._clear(slot)
+        lane.flight.pending.appendleft(lane.episode)
+        lane.flight.running -= 1
+        self._clear(lane)
 
-    def _drop_episode_data(self, slot: Slot) -> None:
-        if slot.handle is not None:
-            self.replay.discard(slot.handle)
-        if slot.staged is not None:
-            self.counters.transitions_discarded += len(slot.staged)
+    def _drop_episode_data(self, lane: Lane) -> None:
+        if lane.handle is not None:
+            self.replay.discard(lane.handle)
+        if lane.staged is not None:
+            self.counters.transitions_discarded += len(lane.staged)
 
-    def _clear(self, slot: Slot) -> None:
-        slot.episode = slot.round_run = slot.obs = slot.handle = slot.staged = slot.tape = slot.noise = None
-        slot.steps = 0
+    def _clear(self, lane: Lane) -> None:
+        lane.episode = lane.flight = lane.obs = lane.handle = lane.staged = lane.tape = lane.noise = None
+        lane.steps = 0
 
-    def _finish(self, slot: Slot, info: dict[str, Any]) -> None:
-        episode, run = slot.episode, slot.round_run
+    def _finish(self, lane: Lane, info: dict[str, Any]) -> None:
+        episode, flight = lane.episode, lane.flight
         stats = info.get("episode", {})
         finished = FinishedEpisode(
             episode,
             contest_return=float(stats.get("return", 0.0)),
-            length_steps=int(stats.get("length", slot.steps)),
+            length_steps=int(stats.get("length", lane.steps)),
             step=self.counters.train_steps,
             eval_step=self.counters.eval_steps,
         )
-        run.returns[episode.phase][episode.index] = finished.contest_return
-        run.running -= 1
+        flight.returns[episode.stage][episode.index] = finished.contest_return
+        flight.running -= 1
         if episode.is_train:
-            run.staged_episodes[episode.index] = slot.staged
-            if slot.tape is not None:
+            flight.staged_episodes[episode.index] = lane.staged
+            if lane.tape is not None:
                 started = time.perf_counter()
-                run.scores[episode.index] = episode_score(self.agent, slot.tape, self.score_kind)
+                flight.scores[episode.index] = episode_score(self.agent, lane.tape, self.score_kind)
                 self.counters.scoring_s += time.perf_counter() - started
-            run.finished_train.append(finished)
+            flight.finished_train.append(finished)
             self.counters.train_episodes += 1
         else:
             self.counters.eval_episodes += 1
             self.hooks.on_episode(finished)
-        self._clear(slot)
-        if not run.phase_complete():
+        self._clear(lane)
+        if not flight.stage_complete():
             return
-        if run.phase == "train":
-            self._commit_round(run)
+        if flight.stage == "train":
+            self._commit_round(flight)
             if self.curriculum.sequential:
-                self._learn_pending()  # every update of this training phase before the post-evaluation
-        run.advance()
-        if run.finished:
-            self._observe(run)
+                self._learn_pending()  # every update of this training stage before the post-evaluation
+        flight.advance()
+        if flight.finished:
+            self._observe(flight)
 
-    def _commit_round(self, run: RoundRun) -> None:
+    def _commit_round(self, flight: RoundInFlight) -> None:
         """The round's training episodes are all done: the curriculum says which enter the replay."""
-        keep = self.curriculum.select(run.round, [float(r) for r in run.returns["train"]])
-        if not run.staged and not all(keep):
+        keep = self.curriculum.select(flight.round, [float(r) for r in flight.returns["train"]])
+        if not flight.filtered and not all(keep):
             raise RuntimeError(f"{self.curriculum.name} dropped episodes of a round it does not filter")
         for index, kept in enumerate(keep):
-            staged = run.staged_episodes[index]
+            staged = flight.staged_episodes[index]
             if staged is None:
                 continue
             if kept:
                 self.counters.transitions_committed += staged.write_to(self.replay)
             else:
                 self.counters.transitions_discarded += len(staged)
-            run.staged_episodes[index] = None
-        for finished in sorted(run.finished_train, key=lambda f: f.step):
+            flight.staged_episodes[index] = None
+        for finished in sorted(flight.finished_train, key=lambda f: f.step):
             finished.kept = bool(keep[finished.episode.index])
             self.hooks.on_episode(finished)
-        run.finished_train.clear()
+        flight.finished_train.clear()
 
-    def _observe(self, run: RoundRun) -> None:
-        outcome = run.outcome()
+    def _observe(self, flight: RoundInFlight) -> None:
+        outcome = flight.outcome()
         self.curriculum.observe(outcome)
         self.counters.rounds += 1
-        self.rounds.remove(run)
+        self.rounds.remove(flight)
         self.hooks.on_round(outcome)
 
     # --- the run --------------------------------------------------------------------------------
     def _abandon_in_flight(self) -> None:
         """End of budget: drop staged training episodes of rounds that did not finish (what a
         write-through episode already wrote stays; its incomplete n-step windows are dropped)."""
-        for run in self.rounds:
-            for staged in run.staged_episodes:
+        for flight in self.rounds:
+            for staged in flight.staged_episodes:
                 if staged is not None:
                     self.counters.transitions_discarded += len(staged)
-        for slot in self.slots:
-            self._drop_episode_data(slot)
-            self._clear(slot)
+        for lane in self.lanes:
+            self._drop_episode_data(lane)
+            self._clear(lane)
         self.rounds.clear()
 
-    def run(self) -> None:
+    def run_to_budget(self) -> None:
         """Train until the budget is spent, checkpointing between rounds when the hooks ask."""
         while self.remaining_steps() > 0:
             if not self.draining and self.hooks.checkpoint_due():
                 self.draining = True
             self._fill_free_slots()
-            if not any(s.episode is not None for s in self.slots):
+            if not any(s.episode is not None for s in self.lanes):
                 if not self.draining:
                     raise RuntimeError("trainer stalled: no episode to run and the budget is not spent")
                 self._learn_pending()

@@ -25,13 +25,14 @@ from tqdm import tqdm
 from rainbow.agent import RainbowAgent, resolve_device
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
-from sonic_rgc.envs import EnvFactory
+from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError
 from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
+from sonic_rgc.seeding import TRAINER_STREAMS, derive_seed
 from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
 from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
@@ -39,9 +40,6 @@ from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingL
 from sonic_rgc.train.metadata import run_metadata
 from sonic_rgc.train.records import CsvRecord, read_csv
 from sonic_rgc.train.rundir import claim_run_dir, open_run_dir, write_static_files
-
-NUM_ACTIONS = 7
-"""The contest's SonicDiscretizer action count."""
 
 
 def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
@@ -61,13 +59,7 @@ def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
 
 def seeds_for(seed: int) -> dict[str, int]:
     """Independent sub-seeds of the run seed, one per consumer."""
-    agent, curriculum, workers, evaluation = np.random.SeedSequence(seed).generate_state(4)
-    return {
-        "agent": int(agent),
-        "curriculum": int(curriculum),
-        "workers": int(workers),
-        "evaluation": int(evaluation),
-    }
+    return {name: derive_seed(seed, name) for name in TRAINER_STREAMS}
 
 
 def level_task_space(split: Split) -> TaskSpace:
@@ -88,12 +80,15 @@ def _split_csv(split: Split) -> str:
     return "\n".join(rows) + "\n"
 
 
-class Run:
-    """The objects of one run and the hooks that log and checkpoint it."""
+class TrainingSession:
+    """One process's part of a run (a fresh start or a resume): the agent, curriculum and counters,
+    and the hooks that log and checkpoint them into the run directory."""
 
-    def __init__(self, config: TrainConfig, run: RunDir, split: Split, *, quiet: bool | None = None) -> None:
+    def __init__(
+        self, config: TrainConfig, run_dir: RunDir, split: Split, *, quiet: bool | None = None
+    ) -> None:
         self.config = config
-        self.run = run
+        self.run_dir = run_dir
         self.split = split
         seeds = seeds_for(config.seed)
         torch.set_num_threads(learner_threads(config.torch_threads))
@@ -138,11 +133,9 @@ class Run:
             raise CheckpointError(f"checkpoint is incomplete or from another kind of run ({exc!r})") from exc
         self._rate_mark = (time.perf_counter(), self.counters.train_steps)
         # Fresh env randomness for the continuation (derived, so a resume is itself reproducible).
-        self.worker_seed = int(
-            np.random.SeedSequence([self.worker_seed, self.counters.train_steps]).generate_state(1)[0]
-        )
-        CsvRecord.truncate(self.run.episodes, int(records["episodes_bytes"]))
-        CsvRecord.truncate(self.run.curriculum, int(records["curriculum_bytes"]))
+        self.worker_seed = derive_seed(self.worker_seed, "resume", self.counters.train_steps)
+        CsvRecord.truncate(self.run_dir.episodes, int(records["episodes_bytes"]))
+        CsvRecord.truncate(self.run_dir.curriculum, int(records["curriculum_bytes"]))
         if "replay" not in checkpoint["agent"]:
             self.say(
                 "the checkpoint holds no replay (train with --save-replay to include it): "
@@ -152,10 +145,10 @@ class Run:
         self._reload_heatmap()
 
     def _reload_heatmap(self) -> None:
-        if not self.run.curriculum.exists():
+        if not self.run_dir.curriculum.exists():
             return
         by_step: dict[int, dict[str, float]] = collections.defaultdict(dict)
-        for row in read_csv(self.run.curriculum):
+        for row in read_csv(self.run_dir.curriculum):
             by_step[int(row["step"])][row["value"]] = float(row["probability"])
         for step in sorted(by_step):
             self.heat_steps.append(step)
@@ -167,9 +160,10 @@ class Run:
         tqdm.write(f"[train] {message}", file=sys.stderr)
 
     def open_outputs(self) -> None:
-        self.episodes = CsvRecord(self.run.episodes, EPISODE_COLUMNS)
-        self.curriculum_log = CsvRecord(self.run.curriculum, CURRICULUM_COLUMNS)
-        self.writer = SummaryWriter(str(self.run.tensorboard), purge_step=self.counters.train_steps or None)
+        self.episodes = CsvRecord(self.run_dir.episodes, EPISODE_COLUMNS)
+        self.curriculum_log = CsvRecord(self.run_dir.curriculum, CURRICULUM_COLUMNS)
+        purge_step = self.counters.train_steps or None
+        self.writer = SummaryWriter(str(self.run_dir.tensorboard), purge_step=purge_step)
         self.bar = tqdm(
             total=self.config.total_steps,
             initial=min(self.counters.train_steps, self.config.total_steps),
@@ -193,7 +187,7 @@ class Run:
                 "step": finished.step,
                 "eval_step": finished.eval_step,
                 "wall_time_s": round(self.elapsed_s + self._since_start(), 3),
-                "kind": ep.phase,
+                "kind": ep.stage,
                 "level": str(ep.level),
                 "return": finished.contest_return,
                 "length": finished.length_steps,
@@ -202,9 +196,9 @@ class Run:
                 "kept": "" if finished.kept is None else int(finished.kept),
             }
         )
-        self.writer.add_scalar(f"episode/{ep.phase}_return", finished.contest_return, finished.step)
-        self.writer.add_scalar(f"return_{ep.phase}/{ep.level.state}", finished.contest_return, finished.step)
-        self.writer.add_scalar(f"episode/{ep.phase}_length", finished.length_steps, finished.step)
+        self.writer.add_scalar(f"episode/{ep.stage}_return", finished.contest_return, finished.step)
+        self.writer.add_scalar(f"return_{ep.stage}/{ep.level.state}", finished.contest_return, finished.step)
+        self.writer.add_scalar(f"episode/{ep.stage}_length", finished.length_steps, finished.step)
         if ep.is_train:
             self.recent_returns.append(finished.contest_return)
 
@@ -274,7 +268,7 @@ class Run:
         if not final:
             while self.next_checkpoint_step <= step:
                 self.next_checkpoint_step += self.config.checkpoint_interval_steps
-        path = self.run.final_checkpoint if final else self.run.periodic_checkpoint(step)
+        path = self.run_dir.final_checkpoint if final else self.run_dir.periodic_checkpoint(step)
         save_checkpoint(
             path,
             {
@@ -290,7 +284,7 @@ class Run:
                 },
             },
         )
-        for old in self.run.periodic_checkpoints()[: -self.config.keep_checkpoints]:
+        for old in self.run_dir.periodic_checkpoints()[: -self.config.keep_checkpoints]:
             old.unlink(missing_ok=True)
         return path
 
@@ -312,17 +306,17 @@ class Run:
         }
 
     def _write_learning_metadata(self) -> None:
-        metadata = json.loads(self.run.metadata.read_text(encoding="utf-8"))
+        metadata = json.loads(self.run_dir.metadata.read_text(encoding="utf-8"))
         metadata["learning"] = self.learning_summary()
-        atomic_write_json(self.run.metadata, metadata)
+        atomic_write_json(self.run_dir.metadata, metadata)
 
     def _record_fault(self, fault: EnvFault) -> EnvFault:
         """Keep the environment's traceback in the run directory and point the one-line error at it."""
         details = getattr(fault, "worker_traceback", None)
         if not details:
             return fault
-        atomic_write_text(self.run.env_fault, details)
-        return EnvFault(f"{fault} (its traceback is in {self.run.env_fault})")
+        atomic_write_text(self.run_dir.env_fault, details)
+        return EnvFault(f"{fault} (its traceback is in {self.run_dir.env_fault})")
 
     def _since_start(self) -> float:
         return time.perf_counter() - self._started
@@ -356,7 +350,7 @@ class Run:
                     ),
                 )
                 try:
-                    loop.run()
+                    loop.run_to_budget()
                 except EnvFault as fault:
                     raise self._record_fault(fault) from None
             step = self.counters.train_steps
@@ -368,7 +362,7 @@ class Run:
                 self._log_heatmap(step)
             self.save(final=True)
             self._write_learning_metadata()
-            self.run.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
+            self.run_dir.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
         finally:
             self.close_outputs()
         c, learned = self.counters, self.learning_summary()
@@ -378,7 +372,7 @@ class Run:
             f"size {learned['learning_start_replay_size']}), transitions {c.transitions_written} "
             f"written / {c.transitions_committed} committed / {c.transitions_discarded} discarded, "
             f"replay {learned['replay_size']}, {c.worker_restarts} worker restarts, "
-            f"{c.failed_episodes} failed episodes -> {self.run.root}"
+            f"{c.failed_episodes} failed episodes -> {self.run_dir.root}"
         )
 
 
@@ -408,7 +402,7 @@ def train(
             cpu_count=os.cpu_count(),
         )
         write_static_files(run, resolved.to_dict(), _split_csv(split), metadata)
-        session = Run(resolved, run, split, quiet=quiet)
+        session = TrainingSession(resolved, run, split, quiet=quiet)
         session.say(f"backend {backend} ({reason}); device {device}; run directory {run.root}")
         session.execute()
     return run
@@ -426,7 +420,7 @@ def resume(run_dir: Path, *, quiet: bool | None = None) -> RunDir:
             )
             return run
         split = load_split(run.split)
-        session = Run(config, run, split, quiet=quiet)
+        session = TrainingSession(config, run, split, quiet=quiet)
         found = load_resume_checkpoint(run)
         if found is None:
             session.say(f"no checkpoint in {run.root} yet: starting the run over")
