@@ -11,7 +11,14 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
-from rainbow.errors import RainbowError
+from rainbow.errors import (
+    RainbowError,
+    check_choice,
+    check_fraction,
+    check_non_negative_int,
+    check_number,
+    check_positive_int,
+)
 
 
 @dataclass(frozen=True)
@@ -138,33 +145,22 @@ class RainbowConfig:
             "replay_capacity",
         )
         for name in positive_ints:
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-                raise RainbowError(f"{name} must be a positive integer, got {value!r}")
+            check_positive_int(name, getattr(self, name))
         for name in ("learning_starts_transitions", "epsilon_decay_steps", "priority_beta_anneal_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-                raise RainbowError(f"{name} must be a non-negative integer, got {value!r}")
-        if self.encoder not in ("nature", "small"):
-            raise RainbowError(f"encoder must be 'nature' or 'small', got {self.encoder!r}")
+            check_non_negative_int(name, getattr(self, name))
+        check_choice("encoder", self.encoder, ("nature", "small"))
         if self.distributional and self.num_atoms < 2:
             raise RainbowError(f"num_atoms must be at least 2, got {self.num_atoms}")
         if not self.v_min < self.v_max:
             raise RainbowError(f"v_min must be below v_max, got v_min={self.v_min}, v_max={self.v_max}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise RainbowError(f"gamma must be in [0, 1], got {self.gamma}")
+        for name in ("gamma", "epsilon_start", "epsilon_final", "priority_beta", "priority_beta_final"):
+            check_fraction(name, getattr(self, name), allow_zero=True)
         for name in ("learning_rate", "adam_eps", "huber_delta", "priority_epsilon", "reward_scale"):
-            if not getattr(self, name) > 0:
-                raise RainbowError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if self.noisy_sigma0 < 0:
-            raise RainbowError(f"noisy_sigma0 must be non-negative, got {self.noisy_sigma0}")
-        if self.max_grad_norm is not None and not self.max_grad_norm > 0:
-            raise RainbowError(f"max_grad_norm must be positive or None, got {self.max_grad_norm}")
-        for name in ("epsilon_start", "epsilon_final", "priority_beta", "priority_beta_final"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise RainbowError(f"{name} must be in [0, 1], got {getattr(self, name)}")
-        if self.priority_alpha < 0:
-            raise RainbowError(f"priority_alpha must be non-negative, got {self.priority_alpha}")
+            check_number(name, getattr(self, name), minimum=0.0, inclusive=False)
+        for name in ("noisy_sigma0", "priority_alpha"):
+            check_number(name, getattr(self, name), minimum=0.0, inclusive=True)
+        if self.max_grad_norm is not None:
+            check_number("max_grad_norm", self.max_grad_norm, minimum=0.0, inclusive=False)
 
     def replace(self, **changes: object) -> RainbowConfig:
         """A copy with some fields changed (validated again)."""

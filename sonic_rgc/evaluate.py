@@ -21,7 +21,7 @@ import numpy as np
 from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import CheckpointError, ConfigError, check_choice, check_positive_int
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
 from sonic_rgc.levels import Level, load_split
 from sonic_rgc.rundir import EvalDir, RunDir
@@ -256,12 +256,9 @@ def evaluate(
 
     ``time_limit_steps`` overrides the run's episode time limit (default: the run's, 4,500 agent
     steps, as the contest scored); shorter limits are for quick looks, not for reported results."""
-    if episodes_per_level < 1:
-        raise ConfigError(f"--episodes must be at least 1, got {episodes_per_level}")
-    if num_envs < 1:
-        raise ConfigError(f"--num-envs must be at least 1, got {num_envs}")
-    if policy not in EVAL_POLICIES:
-        raise ConfigError(f"--policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
+    check_positive_int("--episodes", episodes_per_level)
+    check_positive_int("--num-envs", num_envs)
+    check_choice("--policy", policy, EVAL_POLICIES)
     checkpoint, run = resolve_checkpoint(source)
     if out_dir is None:  # a checkpoint outside a run directory gets the same eval/ folder beside it
         base = run if run is not None else RunDir(checkpoint.parent)

@@ -46,8 +46,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sonic_rgc.curricula.checks import check_seed
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import CheckpointError, ConfigError, check_non_negative_int
 
 Task = Mapping[str, Hashable]
 """One task: a value for every task variable of a :class:`TaskSpace` (a plain ``dict``)."""
@@ -299,7 +298,7 @@ class Curriculum(ABC):
             )
         self.task_space = task_space
         self.options = options
-        self.seed = check_seed(seed)
+        self.seed = check_non_negative_int("seed", seed)
         self._rng = np.random.default_rng(self.seed)
         self._next_round_id = 0
         self._rounds_observed = 0

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
-from sonic_rgc.curricula.checks import check_fraction, check_positive_int
+from sonic_rgc.errors import check_fraction, check_positive_int
 from sonic_rgc.seeding import derived_rng
 
 WARMUP = "warmup"

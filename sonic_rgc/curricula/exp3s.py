@@ -32,8 +32,14 @@ from typing import Any
 import numpy as np
 
 from sonic_rgc.curricula.base import generator_from_state, generator_state
-from sonic_rgc.curricula.checks import check_fraction, check_number, check_positive_int, check_seed
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import (
+    CheckpointError,
+    ConfigError,
+    check_fraction,
+    check_non_negative_int,
+    check_number,
+    check_positive_int,
+)
 
 MAX_PENDING_SAMPLES = 1024
 """Samples awaiting their update that :class:`MultiExp3S` remembers; beyond this the oldest are
@@ -74,7 +80,7 @@ class MultiExp3S:
                 f"epsilon: {self.epsilon} is too small for bandits of sizes {self.sizes} (eta {self.eta}, "
                 f"beta {self.beta}): an importance-sampled payoff could overflow; raise epsilon"
             )
-        self.seed = check_seed(seed)
+        self.seed = check_non_negative_int("seed", seed)
         self._rng = np.random.default_rng(self.seed)
         self._log_weights = [np.zeros(n) for n in self.sizes]
         self._log_probs = self._compute_log_probs()
@@ -246,7 +252,7 @@ class PayoffScaler:
         if reservoir_size is not None:
             reservoir_size = check_positive_int("reservoir_size", reservoir_size)
         self.reservoir_size = reservoir_size
-        self.seed = check_seed(seed)
+        self.seed = check_non_negative_int("seed", seed)
         self._rng = np.random.default_rng(self.seed)
         self._history: list[float] = []
         self._seen = 0

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
-from sonic_rgc.curricula.checks import check_positive_int
+from sonic_rgc.errors import check_positive_int
 
 
 @dataclass(frozen=True)

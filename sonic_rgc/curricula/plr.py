@@ -51,9 +51,8 @@ from typing import Any, Literal
 import numpy as np
 
 from sonic_rgc.curricula.base import EPISODE_SCORES, TaskSpace
-from sonic_rgc.curricula.checks import check_fraction, check_number
 from sonic_rgc.curricula.episodic import EpisodeCurriculum
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import CheckpointError, check_choice, check_fraction, check_number
 
 ScoreKind = Literal["kl", "td_abs"]
 ScoreTransform = Literal["rank", "power"]
@@ -92,19 +91,12 @@ class PLROptions:
     reference's 1 - nu); unused with min_seen_fraction = 1."""
 
     def __post_init__(self) -> None:
-        if self.score not in EPISODE_SCORES:
-            raise ConfigError(f"score: must be one of {list(EPISODE_SCORES)}, got {self.score!r}")
-        if self.score_transform not in SCORE_TRANSFORMS:
-            raise ConfigError(
-                f"score_transform: must be one of {list(SCORE_TRANSFORMS)}, got {self.score_transform!r}"
-            )
+        check_choice("score", self.score, EPISODE_SCORES)
+        check_choice("score_transform", self.score_transform, SCORE_TRANSFORMS)
         check_number("temperature", self.temperature, minimum=0.0, inclusive=False)
         check_fraction("staleness_coef", self.staleness_coef, allow_zero=True)
         check_fraction("alpha", self.alpha)
-        if self.replay_schedule not in REPLAY_SCHEDULES:
-            raise ConfigError(
-                f"replay_schedule: must be one of {list(REPLAY_SCHEDULES)}, got {self.replay_schedule!r}"
-            )
+        check_choice("replay_schedule", self.replay_schedule, REPLAY_SCHEDULES)
         check_fraction("min_seen_fraction", self.min_seen_fraction)
         check_fraction("replay_prob", self.replay_prob, allow_zero=True)
 

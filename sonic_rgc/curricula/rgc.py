@@ -53,9 +53,8 @@ from sonic_rgc.curricula.base import (
     generator_from_state,
     generator_state,
 )
-from sonic_rgc.curricula.checks import check_fraction, check_number, check_positive_int
 from sonic_rgc.curricula.exp3s import MultiExp3S, PayoffScaler
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import CheckpointError, check_choice, check_fraction, check_number, check_positive_int
 from sonic_rgc.seeding import derive_seed, derived_rng
 
 EvalScope = Literal["chosen", "distribution"]
@@ -89,8 +88,7 @@ class RgCOptions:
 
     def __post_init__(self) -> None:
         check_positive_int("episodes_per_round", self.episodes_per_round)
-        if self.eval_scope not in EVAL_SCOPES:
-            raise ConfigError(f"eval_scope: must be one of {list(EVAL_SCOPES)}, got {self.eval_scope!r}")
+        check_choice("eval_scope", self.eval_scope, EVAL_SCOPES)
         check_fraction("epsilon", self.epsilon)
         check_number("beta", self.beta, minimum=0.0, inclusive=True)
         check_number("eta", self.eta, minimum=0.0, inclusive=False)

@@ -38,9 +38,15 @@ from typing import Any, Literal
 import numpy as np
 
 from sonic_rgc.curricula.base import TaskSpace
-from sonic_rgc.curricula.checks import check_fraction, check_number, check_positive_int
 from sonic_rgc.curricula.episodic import EpisodeCurriculum
-from sonic_rgc.errors import CheckpointError, ConfigError
+from sonic_rgc.errors import (
+    CheckpointError,
+    ConfigError,
+    check_choice,
+    check_fraction,
+    check_number,
+    check_positive_int,
+)
 
 Variant = Literal["window", "online"]
 VARIANTS: tuple[str, ...] = ("window", "online")
@@ -72,14 +78,14 @@ class TSCLOptions:
     """Boltzmann temperature, > 0, in the units of |Q|: P(level) is proportional to exp(|Q| / temperature)."""
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ConfigError(f"variant: must be one of {list(VARIANTS)}, got {self.variant!r}")
+        check_choice("variant", self.variant, VARIANTS)
         check_positive_int("window", self.window)
         if self.window < MIN_RETURNS:
-            raise ConfigError(f"window: a slope needs at least {MIN_RETURNS} returns, got {self.window}")
+            raise ConfigError(
+                f"window must be at least {MIN_RETURNS} (a slope needs that many returns), got {self.window}"
+            )
         check_fraction("alpha", self.alpha)
-        if self.selection not in SELECTIONS:
-            raise ConfigError(f"selection: must be one of {list(SELECTIONS)}, got {self.selection!r}")
+        check_choice("selection", self.selection, SELECTIONS)
         check_fraction("epsilon", self.epsilon, allow_zero=True)
         check_number("temperature", self.temperature, minimum=0.0, inclusive=False)
 

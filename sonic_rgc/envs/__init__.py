@@ -25,7 +25,13 @@ from sonic_rgc.envs.wrappers import (
     StochasticFrameSkip,
     WarpFrame,
 )
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.errors import (
+    ConfigError,
+    check_fraction,
+    check_non_negative_int,
+    check_number,
+    check_positive_int,
+)
 from sonic_rgc.levels import Level
 
 BACKENDS = ("retro", "synthetic")
@@ -52,15 +58,11 @@ class EnvOptions:
     """Number of 84x84 frames stacked into one observation."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.sticky_prob <= 1.0:
-            raise ConfigError(f"sticky_prob must be in [0, 1], got {self.sticky_prob}")
-        if self.reward_scale <= 0.0:
-            raise ConfigError(f"reward_scale must be > 0, got {self.reward_scale}")
-        if self.stall_limit_steps < 0:
-            raise ConfigError(f"stall_limit_steps must be >= 0 (0 = off), got {self.stall_limit_steps}")
+        check_fraction("sticky_prob", self.sticky_prob, allow_zero=True)
+        check_number("reward_scale", self.reward_scale, minimum=0.0, inclusive=False)
+        check_non_negative_int("stall_limit_steps", self.stall_limit_steps, note="0 = off")
         for name in ("frames_per_step", "time_limit_steps", "frame_stack"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+            check_positive_int(name, getattr(self, name))
 
 
 def _options(options: EnvOptions | None, overrides: dict[str, Any]) -> EnvOptions:

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from sonic_rgc.errors import check_positive_int
 from sonic_rgc.results.errors import NoJointError, NoResultsError, ResultsError
 from sonic_rgc.results.load import JOINT_LABEL, RunResult, SweepResults
 from sonic_rgc.rundir import FINAL_LEVEL_SETS
@@ -142,8 +143,7 @@ def aggregate(
     results: SweepResults, *, reps: int = DEFAULT_REPS, seed: int = 0, confidence: float = 0.95
 ) -> Aggregate:
     """Every label's estimates per (game, split, level set), normalised by that group's Joint runs."""
-    if reps < 1:
-        raise ResultsError(f"reps must be at least 1, not {reps}")
+    check_positive_int("reps", reps)
     if not results.runs:
         raise NoResultsError(
             f"no run under {results.root} has evaluation results yet (eval/final-train|test/levels.csv); "

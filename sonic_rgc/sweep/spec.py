@@ -18,7 +18,7 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from sonic_rgc.curricula.registry import CURRICULA, make_options
-from sonic_rgc.errors import ConfigError, PathError, SonicRgcError
+from sonic_rgc.errors import ConfigError, PathError, SonicRgcError, check_number, check_positive_int
 from sonic_rgc.fsutil import atomic_write_json, os_reason
 from sonic_rgc.levels import load_split
 
@@ -256,15 +256,12 @@ def _check_no_flags(option: str, args: list[str], flags: tuple[str, ...], why: s
 def build_plan(config: SweepConfig) -> SweepPlan:
     """Validate ``config`` and resolve it into the cross product of runs; ConfigError says what is wrong."""
     for option in ("total_steps", "eval_episodes", "max_parallel"):
-        value = getattr(config, option)
-        if not isinstance(value, int) or value < 1:
-            raise ConfigError(f"--{option.replace('_', '-')} must be a positive integer, got {value!r}")
+        check_positive_int(f"--{option.replace('_', '-')}", getattr(config, option))
     if not 0 <= config.curve_points <= config.total_steps:
         raise ConfigError(f"--curve-points must be in [0, --total-steps], got {config.curve_points}")
-    if config.cpus_per_run is not None and config.cpus_per_run < 1:
-        raise ConfigError(f"--cpus-per-run must be a positive integer, got {config.cpus_per_run}")
-    if config.gpus_per_run < 0:
-        raise ConfigError(f"--gpus-per-run must be >= 0, got {config.gpus_per_run}")
+    if config.cpus_per_run is not None:
+        check_positive_int("--cpus-per-run", config.cpus_per_run)
+    check_number("--gpus-per-run", config.gpus_per_run, minimum=0.0, inclusive=True)
     if config.seeds and config.num_seeds is not None:
         raise ConfigError("give either --seeds or --num-seeds, not both")
     seeds = list(range(config.num_seeds)) if config.num_seeds is not None else list(config.seeds)

@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 from rainbow.config import RainbowConfig, get_preset
 from sonic_rgc.envs import EnvOptions
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.errors import ConfigError, check_choice, check_non_negative_int, check_positive_int
 
 Backend = Literal["auto", "retro", "synthetic"]
 
@@ -81,20 +81,14 @@ class TrainConfig:
             self.rainbow = get_preset(self.preset)
 
     def validate(self) -> TrainConfig:
-        """Check ranges; raises ConfigError naming the option."""
+        """Check ranges; raises ConfigError naming the option as the command line spells it."""
         positive = ("total_steps", "num_envs", "checkpoint_interval_steps", "keep_checkpoints")
         for name in (*positive, "log_interval_steps", "heatmap_interval_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
-        if self.eval_policy not in POLICIES:
-            raise ConfigError(f"--eval-policy must be greedy or noisy, got {self.eval_policy!r}")
-        if self.eval_max_steps < 0:
-            raise ConfigError(f"--eval-max-steps must be >= 0 (0 = no cap), got {self.eval_max_steps}")
-        if self.torch_threads < 0:
-            raise ConfigError(f"--torch-threads must be >= 0 (0 = automatic), got {self.torch_threads}")
-        if self.seed < 0:
-            raise ConfigError(f"--seed must be a non-negative integer, got {self.seed}")
+            check_positive_int(_flag(name), getattr(self, name))
+        check_choice("--eval-policy", self.eval_policy, POLICIES)
+        check_non_negative_int("--eval-max-steps", self.eval_max_steps, note="0 = no cap")
+        check_non_negative_int("--torch-threads", self.torch_threads, note="0 = automatic")
+        check_non_negative_int("--seed", self.seed)
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -115,6 +109,11 @@ class TrainConfig:
             return cls(**data)
         except TypeError as exc:
             raise ConfigError(f"config.json does not describe a sonic-rgc run: {exc}") from exc
+
+
+def _flag(field_name: str) -> str:
+    """The command-line option of a field: ``total_steps`` -> ``--total-steps``."""
+    return f"--{field_name.replace('_', '-')}"
 
 
 def learner_threads(requested: int) -> int:

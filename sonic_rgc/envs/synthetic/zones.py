@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.errors import ConfigError, check_non_negative_int
 
 Color = tuple[int, int, int]
 
@@ -99,11 +99,13 @@ class GeneratorKnobs:
             ("spike_width_px", self.spike_width_px, 16, MAX_SPIKE_WIDTH_PX),
             ("runup_px", self.runup_px, MIN_RUNUP_PX, 4000),
         ]
-        if self.hazard_ramp_px < 0:
-            raise ConfigError(f"hazard_ramp_px={self.hazard_ramp_px}: need >= 0 (0 = no ramp)")
+        check_non_negative_int("hazard_ramp_px", self.hazard_ramp_px, note="0 = no ramp")
         for name, (lo, hi), least, most in checks:
             if not least <= lo <= hi <= most:
-                raise ConfigError(f"{name}={(lo, hi)}: need {least} <= min <= max <= {most} (completability)")
+                raise ConfigError(
+                    f"{name} must be (min, max) with {least} <= min <= max <= {most} (completability), "
+                    f"got {(lo, hi)}"
+                )
 
 
 @dataclass(frozen=True)
