@@ -3,7 +3,8 @@
 Same spaces and conventions as ``stable_retro.make(game, state, scenario="contest")``: MultiBinary(12)
 Genesis buttons, (224, 320, 3) uint8 RGB frames, one ``step`` per 60 Hz frame, ``load_state`` to
 switch level, the integration's ``info`` keys, and the contest reward and done rule computed inside
-(REFERENCE section 2). The contest wrappers (discretizer, frame skip, time limit...) go on top.
+(those of the ``contest`` scenario's ``script.lua``, which ships with stable-retro's Sonic
+integrations). The contest wrappers (discretizer, frame skip, time limit...) go on top.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ BUTTONS = ["B", "A", "MODE", "START", "UP", "DOWN", "LEFT", "RIGHT", "C", "Y", "
 _JUMP_BUTTONS = (0, 1, 8)  # B, A and C all jump, as in the games
 _DOWN, _LEFT, _RIGHT = 5, 6, 7
 
-#: The contest's reward constants (REFERENCE section 2).
+#: The contest's reward constants (``script.lua`` of the Sonic integrations: 9,000 for the whole level,
+#: up to 1,000 more for finishing before 18,000 frames).
 PROGRESS_REWARD = 9000.0
 TIME_BONUS_REWARD = 1000.0
 TIME_BONUS_FRAMES = 18000
