@@ -77,10 +77,10 @@ EPISODE_COLUMNS = (
     "index",
     "kept",
 )
-"""Columns of ``episodes.csv``. ``step``: training agent steps when the episode ended; ``kind``:
-``train`` or ``pre_eval`` / ``post_eval`` (curriculum evaluations); ``round`` and ``index``: the
-curriculum round and the episode's position in that round's phase; ``kept``: whether a training
-episode entered the replay (EPOpt filters)."""
+"""Columns of ``episodes.csv``. ``step``: training agent steps when the episode ended; ``kind``: the
+episode's stage, ``train`` or ``pre_eval`` / ``post_eval`` (curriculum evaluations); ``round`` and
+``index``: the curriculum round and the episode's position among that round's episodes of its stage;
+``kept``: whether a training episode entered the replay (EPOpt filters)."""
 
 CURRICULUM_COLUMNS = ("step", "variable", "value", "probability")
 """Columns of ``curriculum.csv``: one row per (log step, task variable, value)."""
