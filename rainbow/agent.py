@@ -35,6 +35,22 @@ def resolve_device(device: str | torch.device) -> torch.device:
 
 
 @dataclass(frozen=True)
+class DeviceBatch:
+    """A replay batch's tensors on the agent's device (B transitions)."""
+
+    obs: torch.Tensor
+    """[B, C, H, W] uint8 observation stacks."""
+    next_obs: torch.Tensor
+    """[B, C, H, W] uint8 bootstrap stacks, m <= n steps later."""
+    actions: torch.Tensor
+    """[B] int64 actions taken."""
+    returns: torch.Tensor
+    """[B] n-step discounted reward sums."""
+    discounts: torch.Tensor
+    """[B] gamma**m, 0 at a terminal."""
+
+
+@dataclass(frozen=True)
 class LearnTerms:
     """What one learn step's loss computation yields for a batch of B transitions."""
 
@@ -221,15 +237,8 @@ class RainbowAgent:
             batch = self.replay.sample(self.config.batch_size, step=self.steps)
         self.online.reset_noise(self.noise_generator)
         self.target.reset_noise(self.noise_generator)
-        obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)  # [B, C, H, W] uint8
-        actions = self._to_device(batch.actions)  # [B] int64
-        returns = self._to_device(batch.returns)  # [B] n-step discounted reward sums
-        discounts = self._to_device(batch.discounts)  # [B] gamma**m, 0 at a terminal
         weights = self._to_device(batch.weights)  # [B] importance weights
-        if self.config.distributional:
-            terms = self._distributional_terms(obs, next_obs, actions, returns, discounts)
-        else:
-            terms = self._scalar_terms(obs, next_obs, actions, returns, discounts)
+        terms = self._terms(self._device_batch(batch))
         loss = (weights * terms.losses).mean()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -257,15 +266,22 @@ class RainbowAgent:
             online_next = (online_next.exp() * self.online.support).sum(-1)  # [B, A] expected Q
         return online_next.argmax(dim=1)
 
-    def _distributional_terms(
-        self,
-        obs: torch.Tensor,
-        next_obs: torch.Tensor,
-        actions: torch.Tensor,
-        returns: torch.Tensor,
-        discounts: torch.Tensor,
-    ) -> LearnTerms:
+    def _device_batch(self, batch: ReplayBatch, part: slice = slice(None)) -> DeviceBatch:
+        return DeviceBatch(
+            obs=self._tensor(batch.obs[part]),
+            next_obs=self._tensor(batch.next_obs[part]),
+            actions=self._to_device(batch.actions[part]),
+            returns=self._to_device(batch.returns[part]),
+            discounts=self._to_device(batch.discounts[part]),
+        )
+
+    def _terms(self, b: DeviceBatch) -> LearnTerms:
+        """The loss, priority and diagnostics of the configured head on a batch."""
+        return self._distributional_terms(b) if self.config.distributional else self._scalar_terms(b)
+
+    def _distributional_terms(self, b: DeviceBatch) -> LearnTerms:
         """C51: cross-entropy loss and KL priority of the projected n-step target (Bellemare et al.)."""
+        obs, next_obs, actions, returns, discounts = b.obs, b.next_obs, b.actions, b.returns, b.discounts
         rows = torch.arange(actions.shape[0], device=self.device)
         support = self.online.support  # [Z] atoms z_j from v_min to v_max
         with self._autocast():
@@ -289,15 +305,9 @@ class RainbowAgent:
         td_abs = ((target_p * support).sum(-1) - q).abs()  # [B]
         return LearnTerms(cross_entropy, kl, td_abs, q.mean(), extra)
 
-    def _scalar_terms(
-        self,
-        obs: torch.Tensor,
-        next_obs: torch.Tensor,
-        actions: torch.Tensor,
-        returns: torch.Tensor,
-        discounts: torch.Tensor,
-    ) -> LearnTerms:
+    def _scalar_terms(self, b: DeviceBatch) -> LearnTerms:
         """Expected Q: Huber loss and |TD error| priority of the n-step double-Q target."""
+        obs, next_obs, actions, returns, discounts = b.obs, b.next_obs, b.actions, b.returns, b.discounts
         rows = torch.arange(actions.shape[0], device=self.device)
         with self._autocast():
             q = self.online(obs)[rows, actions].float()  # [B] Q(s, a)
@@ -318,7 +328,6 @@ class RainbowAgent:
             raise RainbowError(f"transition error kind must be 'kl' or 'td_abs', got {kind!r}")
         if kind == "kl" and not self.config.distributional:
             raise RainbowError("the 'kl' error needs the distributional (C51) head; use 'td_abs'")
-        terms_of = self._distributional_terms if self.config.distributional else self._scalar_terms
         errors = []
         modes = (self.online.training, self.target.training)
         self.online.train(False)
@@ -326,14 +335,7 @@ class RainbowAgent:
         try:
             with torch.no_grad():
                 for start in range(0, len(batch.actions), chunk):
-                    part = slice(start, start + chunk)
-                    terms = terms_of(
-                        self._tensor(batch.obs[part]),
-                        self._tensor(batch.next_obs[part]),
-                        torch.from_numpy(batch.actions[part]).to(self.device),
-                        torch.from_numpy(batch.returns[part]).to(self.device),
-                        torch.from_numpy(batch.discounts[part]).to(self.device),
-                    )
+                    terms = self._terms(self._device_batch(batch, slice(start, start + chunk)))
                     errors.append((terms.priorities if kind == "kl" else terms.td_abs).float().cpu().numpy())
         finally:
             self.online.train(modes[0])

@@ -201,9 +201,8 @@ truncations bootstrapped. Rewards are expected clipped to [-1, 1], as in the pap
 CPU = RainbowConfig(
     encoder="small",
     hidden_size=256,
-    reward_scale=0.01,
-    v_min=-10.0,
-    v_max=100.0,
+    v_min=-1000.0,
+    v_max=1000.0,
     learning_rate=2.5e-4,
     max_grad_norm=10.0,
     learning_starts_transitions=1_000,
@@ -214,13 +213,13 @@ CPU = RainbowConfig(
     replay_capacity=100_000,
 )
 """Short experiments on two CPU cores (runs of 10k-100k agent steps); the measurements behind each
-choice are in docs/results/learning.md.
+choice are in docs/results/fair-loop.md.
 
 - Small encoder and 256 hidden units: about a third of the contest network's compute per update.
-- Rewards scaled by 0.01 onto the support [-10, 100]: unscaled contest rewards (5-25 per agent step
-  while running) give discounted returns in the thousands, beyond any support of 51 atoms that
-  still resolves a step's reward; a support the returns overflow piles the target's mass on its
-  edge atom and cannot tell running from standing at a wall.
+- Unscaled contest rewards on the support [-1000, 1000]: it covers the discounted returns an agent
+  reaches at these budgets (little target mass falls beyond it), where the contest's [-200, 200]
+  saturates; rewards scaled by 0.01 onto [-10, 100] or [-10, 30] (``reward_scale``) learned less on
+  full-length acts.
 - Random actions until the replay holds 1k transitions, so the first batches hold varied data.
 - One update every 2 agent steps, a target sync every 2k steps, lr 2.5e-4 (Nature DQN's) and
   gradient clipping at 10: a few thousand updates must do in a short run.

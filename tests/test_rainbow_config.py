@@ -23,6 +23,9 @@ def test_contest_preset_matches_the_reference_values():
     )
     assert c.priority_epsilon == 0.1
     assert (c.learning_starts_transitions, c.update_period_steps, c.target_update_steps) == (20_000, 1, 8_192)
+    # anyrl had no random warm-up, treated a time-limit truncation as a terminal, and learned from
+    # unscaled rewards: faithful by default, the departures are options.
+    assert (c.random_warmup, c.bootstrap_on_truncation, c.reward_scale) == (False, False, 1.0)
 
 
 def test_hessel_preset_anneals_beta_and_updates_every_four_steps():

@@ -40,6 +40,7 @@ class Recorder:
     def __init__(self, loop_ref: list, checkpoint_at: tuple[int, ...] = ()) -> None:
         self.episodes: list[FinishedEpisode] = []
         self.saves: list[dict] = []
+        self.outcomes: list = []
         self.updates = 0
         self._loop_ref = loop_ref
         self._due = list(checkpoint_at)
@@ -50,6 +51,7 @@ class Recorder:
             on_iteration=self.on_iteration,
             checkpoint_due=lambda: bool(self._due) and self._loop_ref[0].counters.train_steps >= self._due[0],
             save_checkpoint=self.save,
+            on_round=self.outcomes.append,
         )
 
     def on_iteration(self, train_steps: int, metrics: list[dict]) -> None:
@@ -78,9 +80,12 @@ def run_loop(
     charge_eval_steps: bool = False,
     factory=None,
     before_run=None,
+    agent=None,
+    levels=LEVELS,
+    **loop_options,
 ):
-    agent = tiny_agent()
-    curriculum = make_curriculum(curriculum_name, TaskSpace({"level": LEVELS}), seed=3, options=options)
+    agent = agent or tiny_agent()
+    curriculum = make_curriculum(curriculum_name, TaskSpace({"level": levels}), seed=3, options=options)
     factory = factory or ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS)
     ref: list = []
     recorder = Recorder(ref, checkpoint_at)
@@ -94,6 +99,7 @@ def run_loop(
             charge_eval_steps=charge_eval_steps,
             level_of=lambda task: task["level"],
             hooks=recorder.hooks(),
+            **loop_options,
         )
         ref.append(loop)
         if before_run is not None:
@@ -255,31 +261,17 @@ def run_synthetic(
             return moving[(network_choice(obs, noisy) + checksum) % len(moving)]
 
         agent._argmax_q = varied_choice
-    curriculum = make_curriculum(
-        curriculum_name, TaskSpace({"level": SYNTHETIC_LEVELS}), seed=3, options=options
+    loop, recorder, _ = run_loop(
+        curriculum_name,
+        total_steps,
+        options=options,
+        factory=EnvFactory(backend="synthetic", options=EnvOptions(time_limit_steps=30)),
+        agent=agent,
+        levels=SYNTHETIC_LEVELS,
+        eval_greedy=eval_greedy,
+        eval_seed=11,
     )
-    outcomes = []
-    ref: list = []
-    recorder = Recorder(ref)
-    hooks = recorder.hooks()
-    hooks.on_round = outcomes.append
-    factory = EnvFactory(backend="synthetic", options=EnvOptions(time_limit_steps=30))
-    with EnvWorkers(factory, num_envs=2, seed=5) as workers:
-        loop = TrainingLoop(
-            agent=agent,
-            curriculum=curriculum,
-            workers=workers,
-            counters=Counters(),
-            total_steps=total_steps,
-            charge_eval_steps=False,
-            level_of=lambda task: task["level"],
-            hooks=hooks,
-            eval_greedy=eval_greedy,
-            eval_seed=11,
-        )
-        ref.append(loop)
-        loop.run_to_budget()
-    return loop, recorder, outcomes
+    return loop, recorder, recorder.outcomes
 
 
 def test_every_curriculum_gets_the_same_updates_from_the_same_replay_size() -> None:
