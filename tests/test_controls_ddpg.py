@@ -1,0 +1,200 @@
+"""DDPG for the controls track: the original's architecture and hyperparameters, the update against a
+plain eager version of it, exact state round trips, and learning the default pendulum."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from sonic_rgc.controls.bench import PlainDDPGUpdate, filled_agent
+from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig
+from sonic_rgc.controls.envs import MassPendulumEnv
+from sonic_rgc.errors import CheckpointError, ConfigError
+
+
+@pytest.fixture(autouse=True)
+def one_thread() -> object:
+    """One torch thread, as the bench and a training loop run DDPG; the suite's setting comes back."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_architecture_and_initialisation_are_the_originals() -> None:
+    agent = DDPGAgent(6, 2, seed=0)
+    critic, actor = agent.critic, agent.actor
+    sizes = (actor.fc1.in_features, actor.fc1.out_features, actor.fc2.out_features, actor.out.out_features)
+    assert sizes == (6, 400, 300, 2)
+    assert critic.fc1.in_features == 6 and critic.fc2.in_features == 400 + 2  # the action at layer 2
+    for layer in (actor.out, critic.out):
+        for p in (layer.weight, layer.bias):
+            assert p.abs().max() <= 3e-3 and p.abs().max() > 1e-3  # uniform in [-3e-3, 3e-3]
+    assert actor.fc1.weight.abs().max() <= 1 / np.sqrt(6) and critic.fc2.weight.abs().max() <= 1 / np.sqrt(
+        402
+    )
+    for online, target in ((actor, agent.actor_target), (critic, agent.critic_target)):
+        for p, tp in zip(online.parameters(), target.parameters(), strict=True):
+            assert torch.equal(p, tp)
+    groups = agent.critic_optimizer.param_groups
+    assert [g["weight_decay"] for g in groups] == [1e-2, 0.0] and len(groups[0]["params"]) == 3
+    assert agent.actor_optimizer.param_groups[0]["lr"] == 1e-4 and groups[0]["lr"] == 1e-3
+    assert agent.replay.capacity == 1_000_000 and agent.config.batch_size == 64
+    # Seeded: the same seed builds the same networks, another seed others.
+    assert torch.equal(DDPGAgent(6, 2, seed=0).actor.fc1.weight, actor.fc1.weight)
+    assert not torch.equal(DDPGAgent(6, 2, seed=1).actor.fc1.weight, actor.fc1.weight)
+
+
+def test_update_equals_a_plain_eager_ddpg_update() -> None:
+    """The fused update (one gather, autograd.grad for the actor, fused Adam, foreach soft updates)
+    computes the same thing as the textbook version, up to float rounding, over several updates."""
+    agent = filled_agent(size=500)
+    plain = PlainDDPGUpdate(agent)
+    for _ in range(4):
+        ours = agent.update()["critic_loss"]
+        theirs = plain.update()
+        assert ours == pytest.approx(theirs, rel=1e-5)
+    pairs = [
+        (agent.actor, plain.actor), (agent.critic, plain.critic),
+        (agent.actor_target, plain.actor_target), (agent.critic_target, plain.critic_target),
+    ]  # fmt: skip
+    moved = 0.0
+    for ours_net, plain_net in pairs:
+        for p, q in zip(ours_net.parameters(), plain_net.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
+    fresh = filled_agent(size=500)
+    for p, q in zip(agent.critic.parameters(), fresh.critic.parameters(), strict=True):
+        moved = max(moved, float((p - q).abs().max()))
+    assert moved > 1e-4  # the updates changed the critic, so the comparison compared something
+
+
+def _transitions(agent: DDPGAgent, n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        agent.add(rng.normal(size=3), rng.uniform(-1, 1, 1), float(rng.normal()), rng.normal(size=3),
+                  bool(rng.random() < 0.1))  # fmt: skip
+
+
+@pytest.mark.parametrize("include_replay", [True, False])
+def test_state_round_trip_is_exact(include_replay: bool) -> None:
+    """After save -> torch.load(weights_only=True) -> load into an agent built with another seed, the
+    next noisy actions, updates and parameters are bit-identical to the original's."""
+    original = DDPGAgent(3, 1, seed=0)
+    _transitions(original, 200, seed=1)
+    for _ in range(5):
+        original.update()
+        original.act(np.ones(3), explore=True)
+    buffer = io.BytesIO()
+    torch.save(original.state_dict(include_replay=include_replay), buffer)
+    buffer.seek(0)
+    state = torch.load(buffer, weights_only=True)
+    restored = DDPGAgent(3, 1, seed=99)
+    if not include_replay:
+        _transitions(restored, 200, seed=1)  # the loop would refill it; here the same rows
+    restored.load_state_dict(state)
+    obs = np.array([0.3, -0.2, 0.5])
+    for _ in range(3):
+        np.testing.assert_array_equal(original.act(obs, explore=True), restored.act(obs, explore=True))
+        assert original.update() == restored.update()
+    for net in ("actor", "critic", "actor_target", "critic_target"):
+        for p, q in zip(
+            getattr(original, net).parameters(), getattr(restored, net).parameters(), strict=True
+        ):
+            assert torch.equal(p, q)
+    assert restored.updates == original.updates == 8
+
+
+def test_load_refuses_another_config_or_size() -> None:
+    state = DDPGAgent(3, 1, seed=0).state_dict()
+    with pytest.raises(CheckpointError, match="dims"):
+        DDPGAgent(3, 2, seed=0).load_state_dict(state)
+    with pytest.raises(CheckpointError, match="config"):
+        DDPGAgent(3, 1, DDPGConfig(tau=0.01), seed=0).load_state_dict(state)
+    with pytest.raises(CheckpointError, match="version"):
+        DDPGAgent(3, 1, seed=0).load_state_dict({**state, "version": 0})
+
+
+def test_ou_noise_is_the_discrete_ornstein_uhlenbeck_process() -> None:
+    """x' = (1 - theta) x + sigma N(0, 1): stationary std sigma / sqrt(1 - (1 - theta)^2) = 0.38 and
+    lag-1 autocorrelation 1 - theta = 0.85. Greedy actions draw nothing."""
+    agent = DDPGAgent(3, 1, seed=0)
+    obs = np.zeros(3)
+    greedy = agent.act(obs, explore=False)
+    before = agent.rng.bit_generator.state
+    np.testing.assert_array_equal(agent.act(obs, explore=False), greedy)
+    assert agent.rng.bit_generator.state == before
+    noise = []
+    for _ in range(20_000):
+        agent.act(obs, explore=True)
+        noise.append(agent.noise[0])
+    x = np.array(noise[100:])
+    assert x.std() == pytest.approx(0.2 / np.sqrt(1 - 0.85**2), rel=0.08)
+    assert np.corrcoef(x[:-1], x[1:])[0, 1] == pytest.approx(0.85, abs=0.03)
+    agent.reset_noise()
+    assert np.all(agent.noise == 0.0)
+    action = agent.act(obs, explore=True)
+    assert action.dtype == np.float32 and np.all(np.abs(action) <= 1.0)
+
+
+def test_config_errors_name_the_field_and_update_needs_a_batch() -> None:
+    for field, value in (
+        ("tau", 0.0),
+        ("gamma", 1.5),
+        ("batch_size", 0),
+        ("actor_lr", -1.0),
+        ("hidden", (400,)),
+    ):
+        with pytest.raises(ConfigError, match=field):
+            DDPGConfig(**{field: value})
+    agent = DDPGAgent(3, 1, seed=0)
+    _transitions(agent, 63, seed=0)
+    with pytest.raises(RuntimeError, match="fewer than a batch"):
+        agent.update()
+
+
+def _evaluate(agent: DDPGAgent, seeds: range) -> float:
+    env = MassPendulumEnv()
+    total = 0.0
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, explore=False))
+            total += reward
+            done = terminated or truncated
+    return total / len(seeds)
+
+
+@pytest.mark.slow
+def test_ddpg_learns_the_default_pendulum() -> None:
+    """12 training episodes (3,600 steps, an update per step once the replay holds one episode) on the
+    default pendulum (mass 1, the track's torque limit 24) with the original hyperparameters, then the
+    greedy mean return over 5 fixed test episodes.
+
+    Measured first (this 2-core machine, loaded by other jobs, ~17-20 s per run): after 12 episodes
+    seed 0 reached -18.7 and seed 1 -18.1 (all 5 test episodes successes for both); after 8 episodes
+    -86.6 and -59.5; the untrained agents score below -1000 (-3063 for seed 0 after 2 episodes). The
+    threshold, -150, sits well below what was measured, so a seed that learns 4 episodes later still
+    passes, and far above an agent that has not learnt, which the test checks too.
+    """
+    agent = DDPGAgent(3, 1, seed=0)
+    test_seeds = range(10**6, 10**6 + 5)
+    untrained = _evaluate(agent, test_seeds)
+    env = MassPendulumEnv()
+    for episode in range(12):
+        obs, _ = env.reset(seed=episode)
+        agent.reset_noise()
+        done = False
+        while not done:
+            action = agent.act(obs, explore=True)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            agent.add(obs, action, reward, next_obs, terminated)
+            obs, done = next_obs, terminated or truncated
+            if agent.replay.size >= 300:
+                agent.update()
+    trained = _evaluate(agent, test_seeds)
+    assert untrained < -500
+    assert trained > -150, f"greedy mean return {trained:.1f} after 12 episodes (untrained {untrained:.1f})"
