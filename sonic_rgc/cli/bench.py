@@ -18,6 +18,7 @@ SUITES = {
     "synthetic": ("sonic_rgc.envs.synthetic.bench", "synthetic platformer frames/s vs the emulator"),
     "train": ("sonic_rgc.train.bench", "end-to-end training steps/s vs the learner-bound rate"),
     "gpu": ("sonic_rgc.cli.gpu_bench", "all of the above as one budgeted run for a GPU machine"),
+    "ddpg": ("sonic_rgc.controls.bench", "controls track: DDPG update (batch 64) vs plain eager reference"),
 }
 
 
