@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.envs import (
+    TASKS,
     BallPushEnv,
     MassCartPoleEnv,
     MassPendulumEnv,
@@ -19,6 +20,8 @@ from sonic_rgc.controls.envs import (
     cartpole_success,
     pendulum_success,
 )
+from sonic_rgc.curricula.base import TaskSpace
+from sonic_rgc.curricula.registry import CURRICULA, make_curriculum
 from sonic_rgc.errors import ConfigError
 
 
@@ -261,3 +264,25 @@ def test_settings_grids() -> None:
     assert len(settings.PENDULUM_MASSES) * settings.PENDULUM_TEST_EPISODES_PER_MASS == 48
     rho = 2 * settings.PENDULUM_MAX_TORQUE / (max(settings.PENDULUM_MASSES) * settings.PENDULUM_GRAVITY)
     assert rho == pytest.approx(2 * 2.0 / (1.0 * 10.0))  # Gym's default ratio, at the heaviest mass
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+@pytest.mark.parametrize("curriculum", sorted(CURRICULA))
+def test_every_curriculum_round_drives_the_envs_through_reset_options(task: str, curriculum: str) -> None:
+    """The APIs fit: a curriculum over the task's training grid hands out rounds whose tasks (training
+    and RgC's evaluations) reset the env as they are; the env then plays exactly that task."""
+    space = TaskSpace(settings.TRAIN_GRIDS[task])
+    made = make_curriculum(curriculum, space, seed=0)
+    round_ = made.next_round(0.0)
+    env = TASKS[task]()
+    for spec in (*round_.pre_eval_tasks, *round_.train_tasks, *round_.post_eval_tasks):
+        _, info = env.reset(seed=0, options=dict(spec))
+        played = {name: info["task"][name] for name in space.names}
+        assert played == dict(spec) and len(space.index(played)) == len(space.names)  # on the grid
+        *_, info = env.step(env.action_space.sample())
+        assert {name: info["task"][name] for name in space.names} == dict(spec)
+    assert (
+        set(settings.TEST_GRIDS[task])
+        == set(settings.TRAIN_GRIDS[task])
+        == set(env.TASK_VARIABLES) - ({"length", "gravity"} if task == "pendulum" else set())
+    )

@@ -135,3 +135,20 @@ is scored by its mean final distance over these episodes)."""
 
 DEGREES = math.pi / 180.0
 """Radians per degree."""
+
+TRAIN_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
+    "pendulum": {"mass": PENDULUM_TRAIN_MASSES},
+    "cartpole": {"cart_mass": CARTPOLE_CART_MASSES, "pole_mass": CARTPOLE_POLE_MASSES},
+    "ball": {"mass": BALL_MASSES},
+}
+"""Each task's training grid by task variable, in the env's variable names: a curriculum's
+``TaskSpace(TRAIN_GRIDS[task])`` (the cart-pole's two variables give RgC its two bandits), and each
+round's tasks go to ``env.reset(options=dict(task))`` unchanged."""
+
+TEST_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
+    "pendulum": {"mass": PENDULUM_MASSES},
+    "cartpole": {"cart_mass": CARTPOLE_CART_MASSES, "pole_mass": CARTPOLE_POLE_MASSES},
+    "ball": {"mass": BALL_MASSES},
+}
+"""Each task's test grid: the pendulum is tested on every mass (odd ones unseen in training); the
+cart-pole and the ball on their training grids (the paper's protocol)."""
