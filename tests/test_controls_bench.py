@@ -18,6 +18,7 @@ def test_update_rates_times_both_paths_and_the_cli_prints_them(capsys: pytest.Ca
         bench_cli.main(["ddpg", "--threads", "1", "--blocks", "1", "--block-updates", "2"])
     finally:
         torch.set_num_threads(threads)
+        torch.set_flush_denormal(False)  # the agent turned it on; a fresh process has it off
     out = capsys.readouterr().out
     assert "threads 1: DDPGAgent.update" in out and "x the reference" in out
     assert "ddpg" in bench_cli.SUITES

@@ -17,11 +17,13 @@ from sonic_rgc.errors import CheckpointError, ConfigError
 
 @pytest.fixture(autouse=True)
 def one_thread() -> object:
-    """One torch thread, as the bench and a training loop run DDPG; the suite's setting comes back."""
+    """One torch thread, as the bench and a training loop run DDPG; the suite's settings come back
+    (the thread count, and subnormal flushing, which the agent turns on and a fresh process has off)."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+    torch.set_flush_denormal(False)
 
 
 def test_architecture_and_initialisation_are_the_originals() -> None:
@@ -198,3 +200,11 @@ def test_ddpg_learns_the_default_pendulum() -> None:
     trained = _evaluate(agent, test_seeds)
     assert untrained < -500
     assert trained > -150, f"greedy mean return {trained:.1f} after 12 episodes (untrained {untrained:.1f})"
+
+
+def test_agent_flushes_subnormals_only_when_configured() -> None:
+    tiny = torch.tensor([1e-40])  # subnormal in float32
+    DDPGAgent(3, 1, DDPGConfig(flush_denormal=False), seed=0)
+    assert float(tiny * 1.0) != 0.0
+    DDPGAgent(3, 1, seed=0)
+    assert float(tiny * 1.0) == 0.0
