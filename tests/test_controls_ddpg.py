@@ -176,11 +176,12 @@ def test_ddpg_learns_the_default_pendulum() -> None:
     default pendulum (mass 1, the track's torque limit 24) with the original hyperparameters, then the
     greedy mean return over 5 fixed test episodes.
 
-    Measured first (this 2-core machine, loaded by other jobs, ~17-20 s per run): after 12 episodes
-    seed 0 reached -18.7 and seed 1 -18.1 (all 5 test episodes successes for both); after 8 episodes
-    -86.6 and -59.5; the untrained agents score below -1000 (-3063 for seed 0 after 2 episodes). The
-    threshold, -150, sits well below what was measured, so a seed that learns 4 episodes later still
-    passes, and far above an agent that has not learnt, which the test checks too.
+    Measured first with this exact procedure (this 2-core machine, loaded by other jobs, 14-20 s per
+    run), greedy mean return over the 5 test episodes: agent seed 0 scored -86.6 after 8 episodes,
+    -27.6 after 10 and -18.7 after 12; seed 1 -82.6, -87.8 and -20.7; untrained, -1542 and -1875.
+    The threshold, -150, sits well below what was measured after 12 episodes (and below the 8-episode
+    scores, so a run that learns a few episodes later still passes) and far above an untrained agent,
+    which the test checks too.
     """
     agent = DDPGAgent(3, 1, seed=0)
     test_seeds = range(10**6, 10**6 + 5)
