@@ -4,6 +4,8 @@ definitions, task variables at reset, and Gymnasium's env checker."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -286,3 +288,9 @@ def test_every_curriculum_round_drives_the_envs_through_reset_options(task: str,
         == set(settings.TRAIN_GRIDS[task])
         == set(env.TASK_VARIABLES) - ({"length", "gravity"} if task == "pendulum" else set())
     )
+
+
+def test_envs_load_no_torch() -> None:
+    """Env workers and the evaluation of a later loop can build the tasks without loading torch."""
+    code = "import sys, sonic_rgc.controls.envs; assert 'torch' not in sys.modules, 'torch was imported'"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
