@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -188,3 +189,38 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
             keys = [(e["round"], e["kind"], e["index"]) for e in episodes]
             assert len(keys) == len(set(keys))
     assert any("resuming from step_" in (r / "sweep.log").read_text() for r in interrupted)
+
+
+@pytest.mark.slow
+def test_a_sweep_resumes_from_its_results_store_alone(tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    joint_only = [arg for arg in sweep_args(tmp_path, "--store", str(store)) if arg != "rgc"]
+    first = run(joint_only)
+    assert first.returncode == 0, first.stdout + first.stderr
+    stored = store / "runs" / "two-joint-s0"
+    assert json.loads((store / "sweep.json").read_text())["runs"][0]["name"] == "two-joint-s0"
+    kept = sorted(str(p.relative_to(stored)) for p in stored.rglob("*") if p.is_file())
+    assert kept == [
+        "DONE", "config.json", "curriculum.csv", "episodes.csv",
+        "eval/final-test/episodes.csv", "eval/final-test/episodes.json",
+        "eval/final-test/levels.csv", "eval/final-test/levels.json",
+        "eval/final-train/episodes.csv", "eval/final-train/episodes.json",
+        "eval/final-train/levels.csv", "eval/final-train/levels.json",
+        "metadata.json", "split.csv",
+    ]  # fmt: skip
+    results = (stored / "eval" / "final-test" / "levels.csv").read_text()
+
+    shutil.rmtree(tmp_path / "sweep")  # the machine is gone; the store was committed
+    both = run(sweep_args(tmp_path, "--store", str(store)))
+    assert both.returncode == 0, both.stdout + both.stderr
+    assert "two-joint-s0: restored from the store" in both.stdout
+    assert "two-joint-s0: done (already)" in both.stdout and "two-rgc-s0: done" in both.stdout
+    restored = tmp_path / "sweep" / "runs" / "two-joint-s0"
+    assert not (restored / "checkpoints").exists(), "the restored run was not trained again"
+    assert (restored / "eval" / "final-test" / "levels.csv").read_text() == results
+    check_done_run(tmp_path / "sweep" / "runs" / "two-rgc-s0", 200)
+    assert (store / "runs" / "two-rgc-s0" / "DONE").exists()
+    figure = run([sys.executable, str(REPO / "scripts" / "figure2.py"), str(store), "--out-dir",
+                  str(tmp_path / "fig")])  # fmt: skip
+    assert figure.returncode == 0, figure.stdout + figure.stderr
+    assert "rgc" in (tmp_path / "fig" / "figure2.md").read_text()

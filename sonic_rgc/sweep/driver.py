@@ -1,7 +1,8 @@
 """A sweep end to end: plan, check it against the sweep directory, launch the runs, report.
 
 Running the same command again continues the sweep: done runs are skipped, interrupted runs are
-resumed by the trainer, failed runs are tried again.
+resumed by the trainer, failed runs are tried again. With a results store (``--store``), finished
+runs are exported to it and runs it holds complete are restored from it first.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from sonic_rgc.rundir import RunDir
 from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
 from sonic_rgc.sweep.status import DiskState, RunStatus, StatusFile, disk_state
+from sonic_rgc.sweep.store import ResultsStore
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,13 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
     tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.runs]
     ensure_dir(sweep_dir / "runs", "sweep directory")
     write_plan(sweep_dir, plan)
+    store = ResultsStore(config.store) if config.store is not None else None
+    if store is not None:
+        store.save_plan(sweep_dir)
+        for run in plan.runs:
+            if store.restore(sweep_dir, run):
+                tqdm.write(f"[sweep] {run.name}: restored from the store {store.root}", file=sys.stdout)
+    specs = {run.name: run for run in plan.runs}
     status = StatusFile(sweep_dir, plan)
     status.write()
     results: list[RunResult] = []
@@ -90,6 +99,8 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
 
     def on_result(result: RunResult) -> None:
         results.append(result)
+        if store is not None and result.state == "done":
+            store.export(sweep_dir, specs[result.name])
         if not result.skipped:  # a skipped run keeps its entry (and the seconds it took back then)
             status.update(result.name, RunStatus(result.state, round(result.seconds, 1), result.error))
         what = "done (already)" if result.skipped else result.state

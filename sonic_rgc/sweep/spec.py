@@ -95,6 +95,11 @@ class SweepConfig:
     ray_address: str | None = None
     """Ray cluster to join ("auto" or host:port); None starts a local cluster. Every node must see the
     sweep directory (and the repository, when sonic-rgc is not installed) at the same path."""
+    store: Path | None = None
+    """A results store that outlives the machine (a folder inside the repository, committed as the
+    sweep goes, e.g. docs/results/NAME): each finished run's small files are exported there (no
+    checkpoints, TensorBoard or replay), and the runs it holds complete are restored from it first,
+    so the same command on a fresh machine trains only the rest. figure2.py reads it like a sweep."""
     dry_run: bool = False
     """Print the plan and each run's state on disk; train nothing, write nothing."""
 
