@@ -26,7 +26,7 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
-from sonic_rgc.errors import EnvFault, SonicRgcError
+from sonic_rgc.errors import EnvFault, SonicRgcError, check_choice, check_positive_int
 from sonic_rgc.levels import Level
 from sonic_rgc.seeding import derive_seed
 
@@ -225,13 +225,9 @@ class EnvWorkers:
         timeout_s: float = 120.0,
         transport: str = "shm",
     ) -> None:
-        if num_envs < 1:
-            raise SonicRgcError(f"num_envs must be >= 1, got {num_envs}")
-        if start_method not in ("forkserver", "spawn"):
-            raise SonicRgcError(f"start_method must be forkserver or spawn, got {start_method!r}")
-        if transport not in TRANSPORTS:
-            raise SonicRgcError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
-        self.transport = transport
+        check_positive_int("num_envs", num_envs)
+        check_choice("start_method", start_method, ("forkserver", "spawn"))
+        self.transport = check_choice("transport", transport, TRANSPORTS)
         self._shared: list[_SharedObs | None] = [None] * num_envs
         self._attached = [False] * num_envs
         self._ctx = mp.get_context(start_method)

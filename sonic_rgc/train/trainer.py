@@ -28,7 +28,7 @@ from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError
+from sonic_rgc.errors import CheckpointError, EnvFault, RomNotFoundError, check_choice
 from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
@@ -44,10 +44,8 @@ from sonic_rgc.train.rundir import claim_run_dir, open_run_dir, write_static_fil
 
 def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
     """The backend to use and why: ``auto`` picks retro when every game of the split has its ROM."""
-    if requested in ("retro", "synthetic"):
+    if check_choice("--backend", requested, ("auto", "retro", "synthetic")) != "auto":
         return requested, f"--backend {requested} was requested"
-    if requested != "auto":
-        raise ConfigError(f"--backend must be auto, retro or synthetic, got {requested!r}")
     missing = [game for game in split.games if not rom_available(game)]
     if missing:
         return (
