@@ -44,7 +44,8 @@ def check_force_target(root: Path) -> None:
     """Raise unless ``--force`` may wipe ``root``: a recognisable run directory of this harness, which is
     neither the current directory, the checkout, nor a folder above either."""
     resolved = root.resolve()
-    for protected, what in ((Path.cwd().resolve(), "the current directory"), (CHECKOUT, "the checkout")):
+    # The checkout first: a folder above both (a checkout under /tmp) is named for the checkout.
+    for protected, what in ((CHECKOUT, "the checkout"), (Path.cwd().resolve(), "the current directory")):
         if resolved == protected or resolved in protected.parents:
             where = what if resolved == protected else f"a folder above {what} ({protected})"
             raise PathError(
