@@ -267,6 +267,13 @@ class DDPGAgent:
         """Store one transition; ``terminated`` (not a truncation) stops the bootstrap."""
         self.replay.add(obs, action, reward, next_obs, terminated)
 
+    def add_rows(self, rows: np.ndarray) -> None:
+        """Store transitions already laid out as replay rows (:meth:`transition_rows`), in order."""
+        for row in np.asarray(rows, dtype=np.float32):
+            self.replay.rows[self.replay.position] = row
+            self.replay.position = (self.replay.position + 1) % self.replay.capacity
+            self.replay.size = min(self.replay.size + 1, self.replay.capacity)
+
     def update(self) -> dict[str, float]:
         """One DDPG update on a uniform minibatch: critic step, actor step, soft target updates.
 
@@ -297,6 +304,29 @@ class DDPGAgent:
             torch._foreach_lerp_(self._targets, self._online, cfg.tau)
         self.updates += 1
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
+
+    def td_errors(self, rows: np.ndarray) -> np.ndarray:
+        """The absolute one-step TD error ``|r + gamma Q'(s', mu'(s')) - Q(s, a)|`` of each transition
+        (rows laid out as the replay's, see :meth:`transition_rows`), without gradients: PLR's
+        ``"td_abs"`` learning-potential score of an episode is their mean."""
+        cfg = self.config
+        with torch.no_grad():
+            batch = torch.from_numpy(np.ascontiguousarray(rows, dtype=np.float32)).to(self.device)
+            obs, action, reward, next_obs, not_done = self.replay.split(batch)
+            target = reward + cfg.gamma * not_done * self.critic_target(next_obs, self.actor_target(next_obs))
+            return (target - self.critic(obs, action)).abs().cpu().numpy().astype(np.float64)
+
+    def transition_rows(
+        self, transitions: list[tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]]
+    ) -> np.ndarray:
+        """Transitions ``(obs, action, reward, next_obs, terminated)`` as replay rows (one float32 row
+        each), for :meth:`td_errors` and :meth:`add_rows`."""
+        rows = np.zeros((len(transitions), self.replay.width), dtype=np.float32)
+        o, a = self.obs_dim, self.action_dim
+        for row, (obs, action, reward, next_obs, terminated) in zip(rows, transitions, strict=True):
+            row[:o], row[o : o + a], row[o + a] = obs, action, reward
+            row[o + a + 1 : 2 * o + a + 1], row[-1] = next_obs, 0.0 if terminated else 1.0
+        return rows
 
     # --- state --------------------------------------------------------------------------------------
 

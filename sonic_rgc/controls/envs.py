@@ -373,3 +373,11 @@ TASKS: dict[str, type[TaskEnv]] = {
     "ball": BallPushEnv,
 }
 """The track's tasks by name, for a loop or CLI that builds them from a word."""
+
+
+def make_env(task: str) -> TaskEnv:
+    """The environment of ``task`` with the track's settings (a ConfigError names the tasks)."""
+    try:
+        return TASKS[task]()
+    except KeyError:
+        raise ConfigError(f"unknown controls task {task!r}; choose one of {', '.join(TASKS)}") from None

@@ -152,3 +152,46 @@ TEST_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 }
 """Each task's test grid: the pendulum is tested on every mass (odd ones unseen in training); the
 cart-pole and the ball on their training grids (the paper's protocol)."""
+
+# --- Training protocol -------------------------------------------------------------------------------
+
+TASKS: tuple[str, ...] = ("pendulum", "cartpole", "ball")
+"""The three tasks, in the paper's order (Figures 3, 4 and 5)."""
+
+ORACLE_TASKS: dict[str, dict[str, float]] = {
+    "pendulum": {"mass": 10.0},
+    "cartpole": {"cart_mass": CARTPOLE_CART_MASSES[-1], "pole_mass": CARTPOLE_POLE_MASSES[-1]},
+    "ball": {"mass": BALL_MASSES[0]},
+}
+"""The oracle's single training setting per task: the paper's oracle is the best of a grid of
+single-setting policies, and it names the winners (the pendulum's mass 10, the cart-pole's highest
+cart and pole masses, the ball's lowest mass). Why these and not a new grid search: a grid of
+single-setting agents costs one agent set per setting (25 for the cart-pole), more than the whole
+budget of the track; the paper's winners are trained instead, and the figures label them so."""
+
+TRAIN_STEPS: dict[str, int] = {"pendulum": 40_000, "cartpole": 40_000, "ball": 40_000}
+"""Training budget per agent, in agent steps (one DDPG update per step once learning starts). Why:
+at about 250 steps/s per core (an update per step dominates) an agent costs about 160 s, and 15
+agents x 4 methods x 3 tasks fit the track's 4 hours on 2 cores. On the pendulum, a Joint agent's
+success over the 12 test masses rose from 0 at 5k steps to 0.58-0.75 at 35k-40k (one seed, seed 0)."""
+
+LEARNING_STARTS_TRANSITIONS = 1_000
+"""Updates start once the replay holds this many transitions, for every method (the equal-learning
+rule of the Sonic loop): before, a batch of 64 would be drawn from a handful of episodes."""
+
+UPDATE_PERIOD_STEPS = 1
+"""One DDPG update per training step once learning has started (the original's schedule)."""
+
+EPOPT_BATCH_EPISODES = 10
+"""EPOpt's N: episodes per batch. Why: a 40k-step pendulum budget holds 133 episodes, half of them
+after the warm-up; N = 10 gives 6 adversarial batches of which the worst ceil(0.2 N) = 2 episodes are
+learned from (N = 20, the Sonic default, would give 3)."""
+
+RGC_EPISODES_PER_ROUND = 1
+"""RgC's K: one training episode per bandit step, evaluated once before and once after on the chosen
+setting (paired: same initial state). Why: the budget holds 80-130 pendulum and ball episodes; K = 1
+gives the bandits that many steps, K = 2 half as many. Chosen before any RgC run, not tuned on it."""
+
+TEST_SEED = 20_260_101
+"""Base seed of the test episodes' initial states, the same for every agent and method, so methods
+are compared on identical test episodes (common random numbers); independent of the agents' seeds."""

@@ -1,0 +1,211 @@
+"""The controls track's grid of agents: every (method, seed) of one task, trained, tested and stored.
+
+Each agent is a real subprocess (``python -m sonic_rgc.cli.controls train``, one torch thread) in
+its own work folder ``WORK/runs/<task>/<method>/seed<NN>/``, which holds its checkpoint while it
+trains, so a killed sweep picks each agent up where its checkpoint left it. A finished agent's small
+files (``ControlsRunDir.SMALL_FILES``: config, metadata, episode and curriculum records, test results;
+never the checkpoint) are copied into the results store ``STORE/runs/<task>/<method>/seed<NN>/``, a
+folder meant to be committed: on a fresh machine the same command finds them there and trains only the
+agents still missing. Agents run seed by seed (seed 0 of every method, then seed 1, ...), so a sweep
+stopped early leaves the methods with equal numbers of agents. When every agent is stored, the task's
+figure is drawn into the store (:mod:`sonic_rgc.controls.figures`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from sonic_rgc.controls import settings
+from sonic_rgc.controls.config import METHODS, ControlsConfig, Task
+from sonic_rgc.controls.train import ControlsRunDir
+from sonic_rgc.errors import (
+    ConfigError,
+    SonicRgcError,
+    check_choice,
+    check_non_negative_int,
+    check_positive_int,
+)
+from sonic_rgc.fsutil import DirLock, atomic_write_text, ensure_dir
+
+CORE_METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "oracle")
+"""The paper's methods for every task (PLR and TSCL are available but cost another half of the budget)."""
+
+
+@dataclass(frozen=True)
+class ControlsSweepConfig:
+    """Train, test and store every agent of one task's figure, resumably (run it again to continue)."""
+
+    task: Annotated[Task, tyro.conf.Suppress] = "pendulum"
+    """The task, set by the command's name: pendulum (Figure 3), cartpole (Figure 4), ball (Figure 5)."""
+    methods: tuple[str, ...] = CORE_METHODS
+    """The methods to train: any of joint, epopt, rgc, plr, tscl, oracle."""
+    agents: int = 15
+    """Agents (seeds) per method: the paper's 15."""
+    first_seed: int = 0
+    """Seeds are first_seed, first_seed + 1, ..., first_seed + agents - 1."""
+    train_steps: int | None = None
+    """Training budget per agent in agent steps; None: ``settings.TRAIN_STEPS`` of the task."""
+    store: Path = Path("docs/results/controls")
+    """The results store (committed): finished agents' small files and the figures."""
+    work_dir: Path = Path("runs/controls")
+    """Where agents train (checkpoints, logs); not committed."""
+    launcher: Literal["local", "ray"] = "local"
+    """local: a pool of subprocesses; ray: Ray tasks (a local loopback-only cluster, or --ray-address)."""
+    max_parallel: int = field(default_factory=lambda: os.cpu_count() or 1)
+    """Agents training at once (each uses one core)."""
+    ray_address: str | None = None
+    """Address of a running Ray cluster; None starts a local one of max_parallel CPUs."""
+    draw: bool = True
+    """Draw the task's figure and tables into the store once every agent is stored."""
+
+    def __post_init__(self) -> None:
+        check_choice("task", self.task, settings.TASKS)
+        if not self.methods:
+            raise ConfigError("methods: give at least one of " + ", ".join(METHODS))
+        for method in self.methods:
+            check_choice("method", method, METHODS)
+        check_positive_int("agents", self.agents)
+        check_non_negative_int("first_seed", self.first_seed)
+        check_positive_int("max_parallel", self.max_parallel)
+
+
+@dataclass(frozen=True)
+class AgentJob:
+    """One agent of the grid: its config and where it trains and is stored (picklable, for Ray)."""
+
+    config: ControlsConfig
+    work: Path
+    stored: Path
+
+    @property
+    def name(self) -> str:
+        return f"{self.config.task}/{self.config.method}/seed{self.config.seed:02d}"
+
+
+def run_folder(root: Path, config: ControlsConfig) -> Path:
+    """``root/runs/<task>/<method>/seed<NN>``: an agent's folder in a work dir or a store."""
+    return Path(root) / "runs" / config.task / config.method / f"seed{config.seed:02d}"
+
+
+def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
+    """Every agent, seed by seed; refuses a store that holds an agent of another config."""
+    jobs = []
+    for seed in range(sweep.first_seed, sweep.first_seed + sweep.agents):
+        for method in sweep.methods:
+            config = ControlsConfig(task=sweep.task, method=method, seed=seed, train_steps=sweep.train_steps)
+            job = AgentJob(config, run_folder(sweep.work_dir, config), run_folder(sweep.store, config))
+            stored = ControlsRunDir(job.stored).config
+            if stored.is_file() and json.loads(stored.read_text()) != config.to_dict():
+                raise ConfigError(
+                    f"the store {sweep.store} already holds {job.name} trained with another config "
+                    f"({stored}); give another --store, or the options it was trained with"
+                )
+            jobs.append(job)
+    return jobs
+
+
+def is_stored(job: AgentJob) -> bool:
+    """Whether the agent's results are in the store (its metadata says finished)."""
+    return ControlsRunDir(job.stored).is_finished()
+
+
+def store_run(job: AgentJob) -> None:
+    """Copy a finished agent's small files into the store, the metadata last (it marks it finished)."""
+    ensure_dir(job.stored, "results store run folder")
+    names = [n for n in ControlsRunDir.SMALL_FILES if n != "metadata.json"] + ["metadata.json"]
+    for name in names:
+        atomic_write_text(job.stored / name, (job.work / name).read_text())
+
+
+def execute(job: AgentJob) -> tuple[str, str, float]:
+    """Train (or resume) and test one agent in a subprocess, then store it: (name, state, seconds)."""
+    started = time.perf_counter()
+    ensure_dir(job.work, "controls work folder")
+    cfg = job.config
+    command = [sys.executable, "-m", "sonic_rgc.cli.controls", "train", "--run-dir", str(job.work),
+               "--task", cfg.task, "--method", cfg.method, "--seed", str(cfg.seed),
+               "--train-steps", str(cfg.budget_steps)]  # fmt: skip
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
+    with open(job.work / "train.log", "a") as log:
+        code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if code != 0 or not ControlsRunDir(job.work).is_finished():
+        return job.name, f"failed (exit {code}; see {job.work / 'train.log'})", time.perf_counter() - started
+    store_run(job)
+    return job.name, "done", time.perf_counter() - started
+
+
+def launch(
+    jobs: Sequence[AgentJob], sweep: ControlsSweepConfig, on_result: Callable[[tuple[str, str, float]], None]
+) -> None:
+    """Run ``jobs`` with the sweep's launcher; ``on_result`` as each ends."""
+    if sweep.launcher == "local":
+        with concurrent.futures.ThreadPoolExecutor(sweep.max_parallel, thread_name_prefix="controls") as pool:
+            for future in concurrent.futures.as_completed([pool.submit(execute, job) for job in jobs]):
+                on_result(future.result())
+        return
+    from sonic_rgc.sweep.ray_launcher import import_ray, start_local_cluster, worker_env
+
+    runtime_env = {"env_vars": worker_env()}
+    if sweep.ray_address is None:
+        ray = start_local_cluster(num_cpus=sweep.max_parallel, runtime_env=runtime_env)
+    else:
+        ray = import_ray()
+        ray.init(address=sweep.ray_address, runtime_env=runtime_env, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        pending = {remote.remote(job): job for job in jobs}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            job = pending.pop(ready[0])
+            try:
+                on_result(ray.get(ready[0]))
+            except ray.exceptions.RayError as exc:
+                on_result((job.name, f"failed (the Ray task failed: {exc})", 0.0))
+    finally:
+        ray.shutdown()
+
+
+def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print) -> list[Path]:
+    """Train what the store lacks, store it, and draw the figure when complete: the figure's files."""
+    jobs = plan(sweep)
+    todo = [job for job in jobs if not is_stored(job)]
+    log(f"[controls] {sweep.task}: {len(jobs) - len(todo)} of {len(jobs)} agents stored in {sweep.store}; "
+        f"training {len(todo)} ({sweep.launcher}, {sweep.max_parallel} at once)")  # fmt: skip
+    failed: list[str] = []
+    if todo:
+        ensure_dir(sweep.work_dir, "controls work dir")
+        with DirLock(sweep.work_dir, "controls sweep"):
+            done = 0
+
+            def on_result(result: tuple[str, str, float]) -> None:
+                nonlocal done
+                name, state, seconds = result
+                done += 1
+                if state != "done":
+                    failed.append(f"{name}: {state}")
+                log(f"[controls] {done}/{len(todo)} {name} {state} in {seconds:.0f} s")
+
+            launch(todo, sweep, on_result)
+    if failed:
+        raise SonicRgcError(f"{len(failed)} agent(s) failed; run the command again to retry them:\n  "
+                            + "\n  ".join(failed))  # fmt: skip
+    if not sweep.draw:
+        return []
+    from sonic_rgc.controls.figures import draw
+
+    paths = draw(Path(sweep.store), sweep.task, Path(sweep.store))
+    log(f"[controls] drew {', '.join(str(p) for p in paths)}")
+    return paths
