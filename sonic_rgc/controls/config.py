@@ -7,6 +7,7 @@ a run changed from the command line records the change in its ``config.json`` an
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -95,10 +96,11 @@ class ControlsConfig:
         return TaskSpace(settings.TRAIN_GRIDS[self.task])
 
     def to_dict(self) -> dict[str, Any]:
-        """Primitives for ``config.json`` (the budget in force written out)."""
+        """Primitives for ``config.json`` (the budget in force written out), as JSON reads them back
+        (lists for tuples), so a config compares equal to the one saved on disk."""
         data = dataclasses.asdict(self)
         data["train_steps"] = self.budget_steps
-        return data
+        return json.loads(json.dumps(data))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ControlsConfig:

@@ -38,16 +38,18 @@ COLUMNS = ("episode", "return", "success", "error", "steps")
 """The columns of ``evaluation.csv`` after the task variables."""
 
 
-def test_settings(task: str) -> list[dict[str, float]]:
+def grid_settings(task: str) -> list[dict[str, float]]:
     """The test grid's settings in order (row-major: the last variable fastest)."""
     grid = settings.TEST_GRIDS[task]
     return [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
 
 
-def test_agent(agent: DDPGAgent, task: str, episodes_per_setting: int | None = None) -> list[dict[str, Any]]:
+def play_test_grid(
+    agent: DDPGAgent, task: str, episodes_per_setting: int | None = None
+) -> list[dict[str, Any]]:
     """Every test episode of ``task`` played greedily by ``agent``: one row per episode."""
     per_setting = EPISODES_PER_SETTING[task] if episodes_per_setting is None else episodes_per_setting
-    jobs = [(s, e, setting) for s, setting in enumerate(test_settings(task)) for e in range(per_setting)]
+    jobs = [(s, e, setting) for s, setting in enumerate(grid_settings(task)) for e in range(per_setting)]
     envs = [make_env(task) for _ in jobs]
     obs = np.stack([env.reset(seed=derive_seed(settings.TEST_SEED, task, s, e), options=setting)[0]
                     for env, (s, e, setting) in zip(envs, jobs, strict=True)])  # fmt: skip
@@ -86,7 +88,7 @@ def test_agent(agent: DDPGAgent, task: str, episodes_per_setting: int | None = N
 
 
 def write_evaluation(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
-    """Write the rows of :func:`test_agent` as ``evaluation.csv``, atomically (floats as ``repr``)."""
+    """Write the rows of :func:`play_test_grid` as ``evaluation.csv``, atomically (floats as ``repr``)."""
     columns = [*settings.TEST_GRIDS[task], *COLUMNS]
     lines = [",".join(columns)]
     for row in rows:

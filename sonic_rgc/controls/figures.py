@@ -29,10 +29,11 @@ from __future__ import annotations
 import csv
 import io
 import itertools
+import json
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -109,6 +110,9 @@ class TaskScores:
     """``success`` (a success rate, higher is better) or ``error`` (metres, lower is better)."""
     root: Path
     """The ``<store>/runs/<task>`` folder the scores were read from."""
+    updates: dict[str, list[int]] = field(default_factory=dict)
+    """Per method: the DDPG updates each finished agent made (from its metadata.json, where present),
+    so a table shows that every method learned alike."""
 
     @property
     def methods(self) -> list[str]:
@@ -260,6 +264,7 @@ def load_scores(store: Path, task: str) -> TaskScores:
     scores: dict[str, np.ndarray] = {}
     seeds: dict[str, list[str]] = {}
     unfinished: dict[str, int] = {}
+    updates: dict[str, list[int]] = {}
     method_dirs = {p.name: p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")}
     for method in order_methods(list(method_dirs)):
         runs = sorted(
@@ -271,13 +276,24 @@ def load_scores(store: Path, task: str) -> TaskScores:
         if finished:
             scores[method] = np.stack([read_agent(p / EVALUATION_CSV, task) for p in finished])
             seeds[method] = [p.name for p in finished]
+            updates[method] = [_updates(p) for p in finished if (p / "metadata.json").is_file()]
     if not scores:
         pending = sum(unfinished.values())
         why = f" ({pending} run folder(s) have no {EVALUATION_CSV} yet)" if pending else ""
         raise NoResultsError(
             f"no finished agents under {root}{why}: run `{command}` first, or wait for its agents to finish"
         )
-    return TaskScores(task, variables, grid, scores, seeds, unfinished, METRICS[task], root)
+    return TaskScores(task, variables, grid, scores, seeds, unfinished, METRICS[task], root, updates)
+
+
+def _updates(run: Path) -> int:
+    """The updates an agent made, from its metadata.json (a ResultsError if it does not say)."""
+    try:
+        return int(json.loads((run / "metadata.json").read_text())["learning"]["updates"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ResultsError(
+            f"{run / 'metadata.json'}: no learning.updates ({exc}); retrain the agent"
+        ) from None
 
 
 def _row(
@@ -381,6 +397,12 @@ def markdown_text(scores: TaskScores, rows: Sequence[SummaryRow]) -> str:
         f"Agents per method: {counts}. {scores.finished} of {scores.total} agents finished; "
         f"{pending} run folder(s) without {EVALUATION_CSV} were skipped."
     )
+    made = {m: u for m, u in scores.updates.items() if u}
+    if made:
+        spans = [
+            f"{label(m)} {min(u):,}" + (f"-{max(u):,}" if max(u) != min(u) else "") for m, u in made.items()
+        ]
+        lines += ["", f"DDPG updates per agent (the same learning for every method): {', '.join(spans)}."]
     if "oracle" in scores.scores and len(methods) > 1:
         oracle = by_key[("oracle", None)].mean
         if metric == "success":

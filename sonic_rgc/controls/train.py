@@ -39,7 +39,7 @@ import numpy as np
 from sonic_rgc.controls.config import ControlsConfig
 from sonic_rgc.controls.ddpg import DDPGAgent
 from sonic_rgc.controls.envs import TaskEnv, make_env
-from sonic_rgc.controls.evaluation import test_agent, write_evaluation
+from sonic_rgc.controls.evaluation import play_test_grid, write_evaluation
 from sonic_rgc.curricula import Curriculum, Round, RoundOutcome, make_curriculum
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import DirLock, atomic_write_json, atomic_write_text, ensure_dir
@@ -118,27 +118,27 @@ class ControlsTrainer:
         """Train (fresh or resumed) to the budget, test, write the results; the metadata's summary."""
         ensure_dir(self.run.root, "controls run folder")
         with DirLock(self.run.root, "controls run"):
+            self._check_config()
             if self.run.is_finished():
                 return json.loads(self.run.metadata.read_text())
-            self._start_or_resume()
+            if self.run.checkpoint.is_file():
+                advice = f"delete {self.run.checkpoint} to retrain the run"
+                self._load(load_checkpoint(self.run.checkpoint, advice=advice))
             self._train()
             return self._finish()
 
-    def _start_or_resume(self) -> None:
+    def _check_config(self) -> None:
+        """Write the config of a new run; refuse a folder that holds a run of another config."""
         saved = self.config.to_dict()
-        if self.run.config.is_file():
-            on_disk = json.loads(self.run.config.read_text())
-            if on_disk != saved:
-                changed = sorted(k for k in set(on_disk) | set(saved) if on_disk.get(k) != saved.get(k))
-                raise ConfigError(
-                    f"{self.run.root} holds a run with another config (differs in {', '.join(changed)}); "
-                    "give a new run folder, or the same options to resume it"
-                )
-        else:
+        if not self.run.config.is_file():
             atomic_write_json(self.run.config, saved)
-        if self.run.checkpoint.is_file():
-            self._load(
-                load_checkpoint(self.run.checkpoint, advice=f"delete {self.run.checkpoint} to retrain")
+            return
+        on_disk = json.loads(self.run.config.read_text())
+        if on_disk != saved:
+            changed = sorted(k for k in set(on_disk) | set(saved) if on_disk.get(k) != saved.get(k))
+            raise ConfigError(
+                f"{self.run.root} holds a run with another config (differs in {', '.join(changed)}); "
+                "give a new run folder, or the same options to resume it"
             )
 
     def _train(self) -> None:
@@ -308,7 +308,7 @@ class ControlsTrainer:
     def _finish(self) -> dict[str, Any]:
         self._write_records()
         started = time.perf_counter()
-        rows = test_agent(self.agent, self.config.task)
+        rows = play_test_grid(self.agent, self.config.task)
         write_evaluation(self.run.evaluation, self.config.task, rows)
         state = self.state
         learning_start = state.learning_started_step

@@ -1,0 +1,135 @@
+"""The controls sweep through its CLI: agents trained as subprocesses, stored, drawn; a sweep whose
+work folder is gone continues from the committed store alone; local pool and a real local Ray cluster."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sonic_rgc.controls.sweep import ControlsSweepConfig, plan, run_sweep
+from sonic_rgc.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+STEPS = "1100"
+"""A budget just past the replay threshold (1,000): 101 updates per agent, a few seconds each."""
+
+
+def controls(*args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    command = [sys.executable, str(REPO / "scripts" / "controls.py"), *args]
+    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+
+
+def test_sweep_resumes_from_the_store_alone(tmp_path: Path) -> None:
+    store, work = tmp_path / "store", tmp_path / "work"
+    common = [
+        "--store",
+        str(store),
+        "--work-dir",
+        str(work),
+        "--train-steps",
+        STEPS,
+        "--methods",
+        "joint",
+        "rgc",
+    ]
+    first = controls("pendulum", "--agents", "1", *common)
+    assert first.returncode == 0, first.stderr
+    assert "0 of 2 agents stored" in first.stdout and "training 2" in first.stdout
+    stored = store / "runs" / "pendulum" / "joint" / "seed00"
+    assert sorted(p.name for p in stored.iterdir()) == [
+        "config.json",
+        "curriculum.csv",
+        "episodes.csv",
+        "evaluation.csv",
+        "metadata.json",
+    ]
+    assert json.loads((stored / "metadata.json").read_text())["learning"]["updates"] == 101
+    assert (store / "figure3.png").is_file() and "Agents per method: Joint 1" in (
+        store / "figure3.md"
+    ).read_text()
+    before = (stored / "evaluation.csv").read_text()
+
+    shutil.rmtree(work)  # a fresh machine: only the (committed) store is left
+    second = controls("pendulum", "--agents", "2", *common)
+    assert second.returncode == 0, second.stderr
+    assert "2 of 4 agents stored" in second.stdout and "training 2" in second.stdout
+    assert "seed00" not in second.stdout.split("training 2", 1)[1]  # only the new seed trained
+    assert (stored / "evaluation.csv").read_text() == before
+    assert "Joint 2" in (store / "figure3.md").read_text()
+
+    third = controls("pendulum", "--agents", "2", *common)
+    assert "4 of 4 agents stored" in third.stdout and "training 0" in third.stdout
+
+    drawn = controls("draw", "pendulum", "--store", str(store), "--out-dir", str(tmp_path / "figures"))
+    assert drawn.returncode == 0, drawn.stderr
+    assert (tmp_path / "figures" / "figure3.csv").is_file()
+
+
+def test_a_store_of_another_budget_is_refused(tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    config = ControlsSweepConfig(
+        task="ball",
+        methods=("joint",),
+        agents=1,
+        train_steps=200,
+        store=store,
+        work_dir=tmp_path / "work",
+        draw=False,
+    )
+    run_sweep(config, log=lambda _: None)
+    other = ControlsSweepConfig(task="ball", methods=("joint",), agents=1, train_steps=300, store=store)
+    with pytest.raises(ConfigError, match="another config"):
+        plan(other)
+
+
+def test_cli_errors_are_one_line(tmp_path: Path) -> None:
+    result = controls("cartpole", "--agents", "0", "--store", str(tmp_path))
+    assert result.returncode == 2 and "agents" in result.stderr and "Traceback" not in result.stderr
+    result = controls("draw", "ball", "--store", str(tmp_path / "empty"))
+    assert (
+        result.returncode == 2 and "Traceback" not in result.stderr and "scripts/controls.py" in result.stderr
+    )
+
+
+def test_ray_launcher_trains_on_a_local_cluster(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    store = tmp_path / "store"
+    config = ControlsSweepConfig(
+        task="cartpole",
+        methods=("joint", "epopt"),
+        agents=1,
+        train_steps=300,
+        store=store,
+        work_dir=tmp_path / "work",
+        launcher="ray",
+        max_parallel=2,
+    )
+    lines: list[str] = []
+    paths = run_sweep(config, log=lines.append)
+    assert any("2/2" in line and "done" in line for line in lines)
+    for method in ("joint", "epopt"):
+        assert (store / "runs" / "cartpole" / method / "seed00" / "evaluation.csv").is_file()
+    assert [p.name for p in paths] == ["figure4.png", "figure4.pdf", "figure4.csv", "figure4.md"]
+
+
+@pytest.mark.parametrize(
+    ("path", "ignored"),
+    [
+        ("docs/results/controls/runs/pendulum/joint/seed00/evaluation.csv", False),  # the controls store
+        ("docs/results/figure2-v2/runs/sonic1-split1-joint-s0/metadata.json", False),  # the Sonic store
+        ("runs/controls/runs/pendulum/joint/seed00/checkpoint.pt", True),  # the default work dir
+    ],
+)
+def test_results_stores_are_committed_and_work_dirs_are_not(path: str, ignored: bool) -> None:
+    """A store under docs/results must not fall under the ignore rule for training folders."""
+    if not (REPO / ".git").exists():
+        pytest.skip("not a git checkout")
+    result = subprocess.run(["git", "-C", str(REPO), "check-ignore", "-q", path], capture_output=True)
+    assert result.returncode == (0 if ignored else 1), path
