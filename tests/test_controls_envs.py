@@ -200,6 +200,13 @@ def test_ball_error_is_final_distance_and_dynamics_follow_the_equations() -> Non
             accel = 25.0 * (env.goal - env.position) - 10.0 * env.velocity
             *_, truncated, info = env.step((np.clip(gain * accel, -1, 1)).astype(np.float32))
         assert truncated and info["error"] == ball_error(env.position, env.goal) and info["error"] < 0.05
+    # A ball pushed at full torque stops against the walls (no further, no rebound) and slides along.
+    env.reset(seed=9, options={"mass": min(settings.BALL_MASSES)})
+    for _ in range(settings.BALL_EPISODE_STEPS):
+        env.step(np.array([1.0, 0.3], np.float32))
+    wall = settings.BALL_WALL_HALF_WIDTH
+    np.testing.assert_array_equal(env.position, [wall, wall])
+    np.testing.assert_array_equal(env.velocity, [0.0, 0.0])
     # Doing nothing leaves the start distance as the error.
     _, info0 = env.reset(seed=9)
     for _ in range(settings.BALL_EPISODE_STEPS):

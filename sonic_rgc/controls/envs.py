@@ -294,6 +294,7 @@ class BallPushEnv(TaskEnv):
         v' = v + dt * 5 tau / (7 m r)            tau = max_torque * a, a in [-1, 1]^2
         v  = v' * max(0, 1 - dt c_rr g / |v'|)   (rolling resistance, never past a stop)
         p  = p + dt v
+        p_i, v_i = +-w, 0  where |p_i| > w       (walls at +-w: an inelastic stop, per axis)
 
     The ball starts at rest uniformly in the arena square, the goal uniformly in it at least
     ``settings.BALL_MIN_START_DISTANCE`` away. Observation: ball position, velocity and the goal
@@ -352,8 +353,11 @@ class BallPushEnv(TaskEnv):
         speed = float(np.linalg.norm(v))
         drop = self.dt * self.rolling_resistance * settings.BALL_GRAVITY
         v = v * max(0.0, 1.0 - drop / speed) if speed > 0.0 else v
-        self.velocity = v
-        self.position = self.position + self.dt * v
+        position = self.position + self.dt * v
+        wall = settings.BALL_WALL_HALF_WIDTH
+        hit = np.abs(position) > wall
+        self.position = np.clip(position, -wall, wall)
+        self.velocity = np.where(hit, 0.0, v)
         self._steps += 1
         distance = ball_error(self.position, self.goal)
         truncated = self._steps >= self.max_steps

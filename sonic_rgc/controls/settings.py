@@ -124,6 +124,14 @@ BALL_EPISODE_STEPS = 200
 BALL_ARENA_HALF_WIDTH = 1.0
 """Start and goal positions are drawn uniformly in the square [-1, 1]^2 (m)."""
 
+BALL_WALL_HALF_WIDTH = 1.5
+"""Walls enclose the plane at x, y = +-1.5 m, half a metre beyond the square of starts and goals; a ball
+that reaches one stops against it (the velocity into the wall is lost, the one along it kept). Why: on an
+unbounded plane a policy that pushes at full torque sends the lightest ball about 1,000 m away in an
+episode (a Joint DDPG agent did at every test mass after 5k-20k steps, seed 0), where observations and
+rewards are hundreds of times any the start distribution gives, and the critic's targets with them.
+The walls keep every state within 4.3 m of the goal, like the paper's Unity plane, which ends."""
+
 BALL_MIN_START_DISTANCE = 0.5
 """The goal is drawn again until it lies at least 0.5 m from the start, so no episode starts solved."""
 
