@@ -16,6 +16,7 @@ from sonic_rgc.controls.figures import (
     FIGURES,
     SummaryRow,
     TaskScores,
+    differences,
     draw,
     load_scores,
     summarise,
@@ -320,3 +321,23 @@ def test_draw_with_a_single_agent(tmp_path: Path) -> None:
     assert set(table["agents"]) == {"1"} and set(table["label"]) == {"TSCL"}
     assert table["mean"].tolist() == table["ci_low"].tolist() == table["ci_high"].tolist()
     assert "sd n/a" in paths[3].read_text()
+
+
+def test_differences_against_joint_and_oracle_with_intervals_and_updates_stated(tmp_path: Path) -> None:
+    """The claims' comparisons: each method minus Joint and minus the oracle, over agents; the table
+    also states each method's updates per agent from the agents' metadata."""
+    store = tmp_path / "store"
+    for seed, (joint, rgc) in enumerate([(0.25, 1.0), (0.5, 0.75), (0.25, 1.0)]):
+        for method, score in (("joint", joint), ("rgc", rgc), ("oracle", 1.0)):
+            run = write_agent(store, "pendulum", method, seed, score)
+            (run / "metadata.json").write_text('{"learning": {"updates": 39001}}')
+    found = {(d.method, d.baseline): d for d in differences(load_scores(store, "pendulum"), seed=0)}
+    assert set(found) == {("rgc", "joint"), ("oracle", "joint"), ("joint", "oracle"), ("rgc", "oracle")}
+    rgc = found[("rgc", "joint")]
+    assert rgc.difference == pytest.approx(np.mean([1.0, 0.75, 1.0]) - np.mean([0.25, 0.5, 0.25]))
+    assert 0 < rgc.ci_low <= rgc.difference <= rgc.ci_high  # resolved: every resample favours RgC
+    assert found[("joint", "oracle")].difference == pytest.approx(-found[("oracle", "joint")].difference)
+    draw(store, "pendulum", tmp_path / "out")
+    text = (tmp_path / "out" / "figure3.md").read_text()
+    assert f"- RgC - Joint: {rgc.difference:+.3f} [{rgc.ci_low:+.3f}, {rgc.ci_high:+.3f}]" in text
+    assert "Joint 39,001, RgC 39,001, Oracle 39,001" in text

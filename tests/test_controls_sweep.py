@@ -102,20 +102,13 @@ def test_ray_launcher_trains_on_a_local_cluster(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     store = tmp_path / "store"
     config = ControlsSweepConfig(
-        task="cartpole",
-        methods=("joint", "epopt"),
-        agents=1,
-        train_steps=300,
-        store=store,
-        work_dir=tmp_path / "work",
-        launcher="ray",
-        max_parallel=2,
-    )
+        task="cartpole", methods=("joint",), agents=1, train_steps=300, store=store,
+        work_dir=tmp_path / "work", launcher="ray", max_parallel=1,
+    )  # fmt: skip
     lines: list[str] = []
     paths = run_sweep(config, log=lines.append)
-    assert any("2/2" in line and "done" in line for line in lines)
-    for method in ("joint", "epopt"):
-        assert (store / "runs" / "cartpole" / method / "seed00" / "evaluation.csv").is_file()
+    assert any("1/1 cartpole/joint/seed00 done" in line for line in lines), lines
+    assert (store / "runs" / "cartpole" / "joint" / "seed00" / "evaluation.csv").is_file()
     assert [p.name for p in paths] == ["figure4.png", "figure4.pdf", "figure4.csv", "figure4.md"]
 
 

@@ -38,12 +38,13 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from scipy import stats
 
 from sonic_rgc.controls import settings
 from sonic_rgc.errors import check_positive_int
 from sonic_rgc.fsutil import atomic_write_text, ensure_dir
 from sonic_rgc.results.errors import NoResultsError, ResultsError
-from sonic_rgc.results.figures import _mean_band, save_figure
+from sonic_rgc.results.figures import mean_band, save_figure
 from sonic_rgc.seeding import derived_rng
 
 FIGURES: dict[str, str] = {"pendulum": "figure3", "cartpole": "figure4", "ball": "figure5"}
@@ -305,7 +306,7 @@ def _row(
     reps: int,
 ) -> SummaryRow:
     key = OVERALL if setting is None else _format_setting(scores.variables, setting)
-    mean, low, high = _mean_band(values, reps, derived_rng(seed, "controls", scores.task, method, key))
+    mean, low, high = mean_band(values, reps, derived_rng(seed, "controls", scores.task, method, key))
     std = float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
     return SummaryRow(scores.task, method, label(method), setting, len(values), mean, low, high, std)
 
@@ -319,6 +320,45 @@ def summarise(scores: TaskScores, *, seed: int = 0, reps: int = REPS) -> list[Su
             rows.append(_row(scores, method, setting, matrix[:, j], seed, reps))
         rows.append(_row(scores, method, None, matrix.mean(axis=1), seed, reps))
     return rows
+
+
+@dataclass(frozen=True)
+class Difference:
+    """The difference of two methods' overall scores (``method`` minus ``baseline``) over agents."""
+
+    method: str
+    baseline: str
+    difference: float
+    ci_low: float
+    ci_high: float
+    """95% percentile bootstrap CI, resampling each method's agents independently."""
+
+
+def differences(scores: TaskScores, *, seed: int = 0, reps: int = REPS) -> list[Difference]:
+    """Every method against Joint and against the oracle (where present): what the paper's claims
+    compare ("EPOpt beats Joint", "RgC within 1% of the oracle"), with intervals over agents."""
+    overall = {m: matrix.mean(axis=1) for m, matrix in scores.scores.items()}
+    result = []
+    for baseline in ("joint", "oracle"):
+        if baseline not in overall:
+            continue
+        for method, values in overall.items():
+            if method == baseline:
+                continue
+            base = overall[baseline]
+            point = float(values.mean() - base.mean())
+            low = high = point
+            if len(values) > 1 and len(base) > 1 and (np.ptp(values) > 0 or np.ptp(base) > 0):
+                ci = stats.bootstrap(
+                    (values, base),
+                    lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
+                    n_resamples=reps,
+                    method="percentile",
+                    rng=derived_rng(seed, "controls-difference", scores.task, method, baseline),
+                ).confidence_interval
+                low, high = float(ci.low), float(ci.high)
+            result.append(Difference(method, baseline, point, low, high))
+    return result
 
 
 # --- Tables ------------------------------------------------------------------------------------------
@@ -340,8 +380,8 @@ def csv_text(scores: TaskScores, rows: Sequence[SummaryRow]) -> str:
     writer.writerow(csv_columns(scores.variables))
     for r in rows:
         setting = [OVERALL] * len(scores.variables) if r.setting is None else [repr(v) for v in r.setting]
-        stats = [str(r.agents), *(_cell(v) for v in (r.mean, r.ci_low, r.ci_high, r.std))]
-        writer.writerow([r.task, r.method, r.label, *setting, *stats])
+        numbers = [str(r.agents), *(_cell(v) for v in (r.mean, r.ci_low, r.ci_high, r.std))]
+        writer.writerow([r.task, r.method, r.label, *setting, *numbers])
     return buffer.getvalue()
 
 
@@ -403,7 +443,13 @@ def markdown_text(scores: TaskScores, rows: Sequence[SummaryRow]) -> str:
             f"{label(m)} {min(u):,}" + (f"-{max(u):,}" if max(u) != min(u) else "") for m, u in made.items()
         ]
         lines += ["", f"DDPG updates per agent (the same learning for every method): {', '.join(spans)}."]
-    if "oracle" in scores.scores and len(methods) > 1:
+    found = differences(scores) if metric == "success" else []
+    if found:
+        lines += ["", "Overall differences in success rate (95% CI; each method's agents resampled):", ""]
+        for d in found:
+            interval = f"[{d.ci_low:+.3f}, {d.ci_high:+.3f}]"
+            lines.append(f"- {label(d.method)} - {label(d.baseline)}: {d.difference:+.3f} {interval}")
+    if "oracle" in scores.scores and len(methods) > 1 and not found:
         oracle = by_key[("oracle", None)].mean
         if metric == "success":
             against = [f"{label(m)} {by_key[(m, None)].mean - oracle:+.3f}" for m in methods if m != "oracle"]

@@ -86,7 +86,7 @@ def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = 
     return save_figure(fig, stem)
 
 
-def _mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple[float, float, float]:
+def mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple[float, float, float]:
     """Mean of agent scores and its percentile bootstrap 95% CI (the mean itself for < 2 distinct values)."""
     mean = float(values.mean())
     if len(values) < 2 or np.ptp(values) == 0:
@@ -152,7 +152,7 @@ def learning_curves(
             total_steps = max(run.total_steps or max(run.curve) for run in runs)
             pooled = pool_curve_points([run.curve for run in runs], total_steps)
             steps = [step for step, _ in pooled]
-            points = [_mean_band(scores, reps, rng) for _, scores in pooled]
+            points = [mean_band(scores, reps, rng) for _, scores in pooled]
             mean, low, high = (np.array(column) for column in zip(*points, strict=True))
             ax.plot(steps, mean, marker="o", markersize=3, color=f"C{i}", label=f"{label} (n={len(runs)})")
             ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.2, linewidth=0)
