@@ -22,6 +22,7 @@ from sonic_rgc.controls.evaluation import EPISODES_PER_SETTING, grid_settings
 from sonic_rgc.controls.train import ControlsRunDir, ControlsTrainer, train_agent
 from sonic_rgc.curricula import EPOptOptions, RgCOptions
 from sonic_rgc.errors import ConfigError
+from sonic_rgc.train.checkpoint import load_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = DDPGConfig(hidden=(32, 32))
@@ -150,6 +151,9 @@ def test_same_seed_same_run_and_finished_run_is_not_redone(tmp_path: Path) -> No
     train_agent(config, tmp_path / "a")
     assert (tmp_path / "a" / "metadata.json").read_text() == before
     assert not (tmp_path / "a" / "checkpoint.pt").exists()
+    # The trained agent is kept (without its replay) and acts as the one that was tested.
+    saved = load_checkpoint(tmp_path / "a" / "agent.pt")["agent"]
+    assert saved["replay"] is None and saved["updates"] == 900 - 300 + 1
 
 
 def test_another_config_in_the_same_folder_is_refused(tmp_path: Path) -> None:

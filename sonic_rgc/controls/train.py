@@ -65,6 +65,9 @@ class ControlsRunDir:
     curriculum = property(lambda self: self.root / "curriculum.csv")
     evaluation = property(lambda self: self.root / "evaluation.csv")
     checkpoint = property(lambda self: self.root / "checkpoint.pt")
+    agent = property(lambda self: self.root / "agent.pt")
+    """The trained agent without its replay (``DDPGAgent.state_dict(include_replay=False)``), kept
+    when the run finishes so it can be tested again; like the checkpoint, never stored."""
 
     SMALL_FILES = ("config.json", "metadata.json", "episodes.csv", "curriculum.csv", "evaluation.csv")
     """The files a results store keeps (never the checkpoint)."""
@@ -330,6 +333,9 @@ class ControlsTrainer:
             },
             train_seconds=round(state.seconds, 2),
             test_seconds=round(time.perf_counter() - started, 2),
+        )
+        save_checkpoint(
+            self.run.agent, {"kind": "controls-agent", "agent": self.agent.state_dict(include_replay=False)}
         )
         atomic_write_json(self.run.metadata, metadata)
         self.run.checkpoint.unlink(missing_ok=True)
