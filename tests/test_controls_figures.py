@@ -341,3 +341,13 @@ def test_differences_against_joint_and_oracle_with_intervals_and_updates_stated(
     text = (tmp_path / "out" / "figure3.md").read_text()
     assert f"- RgC - Joint: {rgc.difference:+.3f} [{rgc.ci_low:+.3f}, {rgc.ci_high:+.3f}]" in text
     assert "Joint 39,001, RgC 39,001, Oracle 39,001" in text
+
+
+def test_redrawing_the_same_store_writes_the_same_bytes(tmp_path: Path) -> None:
+    """A committed figure redrawn from unchanged results shows no change in git (no PDF date)."""
+    store = tmp_path / "store"
+    for seed in range(2):
+        write_agent(store, "ball", "joint", seed, 0.2 + 0.1 * seed)
+    first = [p.read_bytes() for p in draw(store, "ball", tmp_path / "a")]
+    second = [p.read_bytes() for p in draw(store, "ball", tmp_path / "b")]
+    assert first == second

@@ -23,12 +23,16 @@ from sonic_rgc.rundir import CURRICULUM_COLUMNS, FIGURE_FORMATS, FINAL_LEVEL_SET
 
 
 def save_figure(fig: Figure, stem: str | Path) -> list[Path]:
-    """Write ``fig`` to ``stem.png`` and ``stem.pdf`` (atomically); returns the paths."""
+    """Write ``fig`` to ``stem.png`` and ``stem.pdf`` (atomically); returns the paths.
+
+    The PDF carries no creation date, so redrawing the same results writes the same bytes and a
+    committed figure shows no change in git."""
     paths = []
     for fmt in FIGURE_FORMATS:
         path = Path(f"{stem}.{fmt}")
+        metadata = {"CreationDate": None} if fmt == "pdf" else None
         with atomic_open(path, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=150, bbox_inches="tight")
+            fig.savefig(fh, format=fmt, dpi=150, bbox_inches="tight", metadata=metadata)
         paths.append(path)
     return paths
 
