@@ -24,6 +24,14 @@ Layout::
     figures/           figure6.png and figure6.pdf (the curriculum heat-map)
     sweep.log          the sweep's log of the run's commands (only in a sweep)
     .sonic-rgc.lock    the lock of the process writing the run (:class:`~sonic_rgc.fsutil.DirLock`)
+
+A controls agent's run folder (:class:`ControlsRunDir`, the controls track) reuses the names of the
+files it shares with a run directory and adds its own::
+
+    config.json, metadata.json, episodes.csv, curriculum.csv   as above, for one DDPG agent
+    evaluation.csv     one row per test episode (written when training ends)
+    checkpoint.pt      the checkpoint while it trains (removed when it finishes)
+    agent.pt           the trained agent without its replay (kept when it finishes)
 """
 
 from __future__ import annotations
@@ -333,3 +341,57 @@ def foreign_entries(root: Path) -> list[Path]:
         else:
             foreign.append(entry)
     return foreign
+
+
+CONTROLS_EVALUATION = "evaluation.csv"
+CONTROLS_CHECKPOINT = "checkpoint.pt"
+CONTROLS_AGENT = "agent.pt"
+
+
+@dataclass(frozen=True)
+class ControlsRunDir:
+    """The files of one controls agent's run folder (the small ones are what a results store keeps)."""
+
+    root: Path
+
+    SMALL_FILES = (CONFIG, EPISODES, CURRICULUM, CONTROLS_EVALUATION, METADATA)
+    """The files a results store keeps (never a checkpoint), in the order to copy them: the metadata,
+    which marks the agent finished, last."""
+
+    @property
+    def config(self) -> Path:
+        return self.root / CONFIG
+
+    @property
+    def metadata(self) -> Path:
+        return self.root / METADATA
+
+    @property
+    def episodes(self) -> Path:
+        return self.root / EPISODES
+
+    @property
+    def curriculum(self) -> Path:
+        return self.root / CURRICULUM
+
+    @property
+    def evaluation(self) -> Path:
+        return self.root / CONTROLS_EVALUATION
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.root / CONTROLS_CHECKPOINT
+
+    @property
+    def agent(self) -> Path:
+        """The trained agent without its replay, kept when the run finishes so it can be tested again."""
+        return self.root / CONTROLS_AGENT
+
+    def is_finished(self) -> bool:
+        """Trained and tested: the metadata says so and the test results are there."""
+        if not (self.metadata.is_file() and self.evaluation.is_file()):
+            return False
+        try:
+            return bool(json.loads(self.metadata.read_text()).get("finished"))
+        except (OSError, json.JSONDecodeError):
+            return False

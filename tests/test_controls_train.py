@@ -19,9 +19,10 @@ from sonic_rgc.controls import settings
 from sonic_rgc.controls.config import METHODS, ControlsConfig
 from sonic_rgc.controls.ddpg import DDPGConfig
 from sonic_rgc.controls.evaluation import EPISODES_PER_SETTING, grid_settings
-from sonic_rgc.controls.train import ControlsRunDir, ControlsTrainer, train_agent
+from sonic_rgc.controls.train import ControlsTrainer, train_agent
 from sonic_rgc.curricula import EPOptOptions, RgCOptions
 from sonic_rgc.errors import ConfigError
+from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.train.checkpoint import load_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]

@@ -45,6 +45,7 @@ from sonic_rgc.errors import check_positive_int
 from sonic_rgc.fsutil import atomic_write_text, ensure_dir
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, save_figure
+from sonic_rgc.rundir import CONTROLS_EVALUATION, ControlsRunDir
 from sonic_rgc.seeding import derived_rng
 
 FIGURES: dict[str, str] = {"pendulum": "figure3", "cartpole": "figure4", "ball": "figure5"}
@@ -69,7 +70,7 @@ LABELS: dict[str, str] = {
 REPS = 10_000
 """Bootstrap resamples per interval."""
 
-EVALUATION_CSV = "evaluation.csv"
+EVALUATION_CSV = CONTROLS_EVALUATION
 """The file whose presence marks a finished agent."""
 
 RUN_COMMAND = "scripts/controls.py {task}"
@@ -277,7 +278,7 @@ def load_scores(store: Path, task: str) -> TaskScores:
         if finished:
             scores[method] = np.stack([read_agent(p / EVALUATION_CSV, task) for p in finished])
             seeds[method] = [p.name for p in finished]
-            updates[method] = [_updates(p) for p in finished if (p / "metadata.json").is_file()]
+            updates[method] = [_updates(p) for p in finished if ControlsRunDir(p).metadata.is_file()]
     if not scores:
         pending = sum(unfinished.values())
         why = f" ({pending} run folder(s) have no {EVALUATION_CSV} yet)" if pending else ""
@@ -289,12 +290,11 @@ def load_scores(store: Path, task: str) -> TaskScores:
 
 def _updates(run: Path) -> int:
     """The updates an agent made, from its metadata.json (a ResultsError if it does not say)."""
+    path = ControlsRunDir(run).metadata
     try:
-        return int(json.loads((run / "metadata.json").read_text())["learning"]["updates"])
+        return int(json.loads(path.read_text())["learning"]["updates"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ResultsError(
-            f"{run / 'metadata.json'}: no learning.updates ({exc}); retrain the agent"
-        ) from None
+        raise ResultsError(f"{path}: no learning.updates ({exc}); retrain the agent") from None
 
 
 def _row(

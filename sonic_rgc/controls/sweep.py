@@ -28,7 +28,6 @@ import tyro
 
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.config import METHODS, ControlsConfig, Task
-from sonic_rgc.controls.train import ControlsRunDir
 from sonic_rgc.errors import (
     ConfigError,
     SonicRgcError,
@@ -37,6 +36,7 @@ from sonic_rgc.errors import (
     check_positive_int,
 )
 from sonic_rgc.fsutil import DirLock, atomic_write_text, ensure_dir
+from sonic_rgc.rundir import ControlsRunDir
 
 CORE_METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "oracle")
 """The paper's methods for every task (PLR and TSCL are available but cost another half of the budget)."""
@@ -123,8 +123,7 @@ def is_stored(job: AgentJob) -> bool:
 def store_run(job: AgentJob) -> None:
     """Copy a finished agent's small files into the store, the metadata last (it marks it finished)."""
     ensure_dir(job.stored, "results store run folder")
-    names = [n for n in ControlsRunDir.SMALL_FILES if n != "metadata.json"] + ["metadata.json"]
-    for name in names:
+    for name in ControlsRunDir.SMALL_FILES:
         atomic_write_text(job.stored / name, (job.work / name).read_text())
 
 

@@ -43,6 +43,7 @@ from sonic_rgc.controls.evaluation import play_test_grid, write_evaluation
 from sonic_rgc.curricula import Curriculum, Round, RoundOutcome, make_curriculum
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import DirLock, atomic_write_json, atomic_write_text, ensure_dir
+from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.seeding import derive_seed
 from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
 from sonic_rgc.train.metadata import run_metadata
@@ -51,35 +52,6 @@ Transition = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]
 
 _TRAIN_STREAM = "controls-train"
 _EVAL_STREAM = "controls-rgc-eval"
-
-
-@dataclass
-class ControlsRunDir:
-    """The files of one controls agent's run folder (the small ones are what a results store keeps)."""
-
-    root: Path
-
-    config = property(lambda self: self.root / "config.json")
-    metadata = property(lambda self: self.root / "metadata.json")
-    episodes = property(lambda self: self.root / "episodes.csv")
-    curriculum = property(lambda self: self.root / "curriculum.csv")
-    evaluation = property(lambda self: self.root / "evaluation.csv")
-    checkpoint = property(lambda self: self.root / "checkpoint.pt")
-    agent = property(lambda self: self.root / "agent.pt")
-    """The trained agent without its replay (``DDPGAgent.state_dict(include_replay=False)``), kept
-    when the run finishes so it can be tested again; like the checkpoint, never stored."""
-
-    SMALL_FILES = ("config.json", "metadata.json", "episodes.csv", "curriculum.csv", "evaluation.csv")
-    """The files a results store keeps (never the checkpoint)."""
-
-    def is_finished(self) -> bool:
-        """Trained and tested: the metadata says so and the test results are there."""
-        if not (self.metadata.is_file() and self.evaluation.is_file()):
-            return False
-        try:
-            return bool(json.loads(self.metadata.read_text()).get("finished"))
-        except (OSError, json.JSONDecodeError):
-            return False
 
 
 @dataclass
