@@ -156,18 +156,14 @@ class EvalDir:
 
 
 @dataclass(frozen=True)
-class RunDir:
-    """Paths inside one run directory."""
+class _RecordFiles:
+    """The files a Sonic run directory and a controls run folder share: config, metadata, records."""
 
     root: Path
 
     @property
     def config(self) -> Path:
         return self.root / CONFIG
-
-    @property
-    def split(self) -> Path:
-        return self.root / SPLIT
 
     @property
     def metadata(self) -> Path:
@@ -180,6 +176,15 @@ class RunDir:
     @property
     def curriculum(self) -> Path:
         return self.root / CURRICULUM
+
+
+@dataclass(frozen=True)
+class RunDir(_RecordFiles):
+    """Paths inside one run directory."""
+
+    @property
+    def split(self) -> Path:
+        return self.root / SPLIT
 
     @property
     def tensorboard(self) -> Path:
@@ -349,30 +354,12 @@ CONTROLS_AGENT = "agent.pt"
 
 
 @dataclass(frozen=True)
-class ControlsRunDir:
+class ControlsRunDir(_RecordFiles):
     """The files of one controls agent's run folder (the small ones are what a results store keeps)."""
-
-    root: Path
 
     SMALL_FILES = (CONFIG, EPISODES, CURRICULUM, CONTROLS_EVALUATION, METADATA)
     """The files a results store keeps (never a checkpoint), in the order to copy them: the metadata,
     which marks the agent finished, last."""
-
-    @property
-    def config(self) -> Path:
-        return self.root / CONFIG
-
-    @property
-    def metadata(self) -> Path:
-        return self.root / METADATA
-
-    @property
-    def episodes(self) -> Path:
-        return self.root / EPISODES
-
-    @property
-    def curriculum(self) -> Path:
-        return self.root / CURRICULUM
 
     @property
     def evaluation(self) -> Path:
