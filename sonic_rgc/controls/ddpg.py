@@ -167,15 +167,28 @@ class Replay:
         self.size = 0
         self.position = 0
 
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
-            terminated: bool) -> None:  # fmt: skip
-        row = self.rows[self.position]
+    def write_row(self, row: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: float,
+                  next_obs: np.ndarray, terminated: bool) -> None:  # fmt: skip
+        """Lay one transition out in ``row`` (a view into the ring, or a row of a staging array)."""
         o, a = self.obs_dim, self.action_dim
         row[:o] = obs
         row[o : o + a] = action
         row[o + a] = reward
         row[o + a + 1 : 2 * o + a + 1] = next_obs
         row[-1] = 0.0 if terminated else 1.0
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
+            terminated: bool) -> None:  # fmt: skip
+        self.write_row(self.rows[self.position], obs, action, reward, next_obs, terminated)
+        self._advance()
+
+    def add_rows(self, rows: np.ndarray) -> None:
+        """Store transitions already laid out by :meth:`write_row`, in order."""
+        for row in rows:
+            self.rows[self.position] = row
+            self._advance()
+
+    def _advance(self) -> None:
         self.position = (self.position + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
@@ -269,10 +282,7 @@ class DDPGAgent:
 
     def add_rows(self, rows: np.ndarray) -> None:
         """Store transitions already laid out as replay rows (:meth:`transition_rows`), in order."""
-        for row in np.asarray(rows, dtype=np.float32):
-            self.replay.rows[self.replay.position] = row
-            self.replay.position = (self.replay.position + 1) % self.replay.capacity
-            self.replay.size = min(self.replay.size + 1, self.replay.capacity)
+        self.replay.add_rows(rows)
 
     def update(self) -> dict[str, float]:
         """One DDPG update on a uniform minibatch: critic step, actor step, soft target updates.
@@ -322,10 +332,8 @@ class DDPGAgent:
         """Transitions ``(obs, action, reward, next_obs, terminated)`` as replay rows (one float32 row
         each), for :meth:`td_errors` and :meth:`add_rows`."""
         rows = np.zeros((len(transitions), self.replay.width), dtype=np.float32)
-        o, a = self.obs_dim, self.action_dim
-        for row, (obs, action, reward, next_obs, terminated) in zip(rows, transitions, strict=True):
-            row[:o], row[o : o + a], row[o + a] = obs, action, reward
-            row[o + a + 1 : 2 * o + a + 1], row[-1] = next_obs, 0.0 if terminated else 1.0
+        for row, transition in zip(rows, transitions, strict=True):
+            self.replay.write_row(row, *transition)
         return rows
 
     # --- state --------------------------------------------------------------------------------------

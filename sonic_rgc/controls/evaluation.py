@@ -14,7 +14,10 @@ otherwise), and ``steps``.
 
 from __future__ import annotations
 
+import csv
+import io
 import itertools
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -87,10 +90,19 @@ def play_test_grid(
     return rows
 
 
-def write_evaluation(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
-    """Write the rows of :func:`play_test_grid` as ``evaluation.csv``, atomically (floats as ``repr``)."""
-    columns = [*settings.TEST_GRIDS[task], *COLUMNS]
-    lines = [",".join(columns)]
+def rows_csv(rows: list[dict[str, Any]], columns: Sequence[str] = ()) -> str:
+    """Rows of dicts as CSV text: ``columns`` first, then every other key in first-seen order (floats
+    written in full, as ``repr``)."""
+    names = dict.fromkeys(columns)
     for row in rows:
-        lines.append(",".join(repr(v) if isinstance(v, float) else str(v) for v in (row[c] for c in columns)))
-    atomic_write_text(path, "\n".join(lines) + "\n")
+        names.update(dict.fromkeys(row))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(names), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def write_evaluation(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
+    """Write the rows of :func:`play_test_grid` as ``evaluation.csv``, atomically."""
+    atomic_write_text(path, rows_csv(rows, [*settings.TEST_GRIDS[task], *COLUMNS]))

@@ -13,7 +13,6 @@ figure is drawn into the store (:mod:`sonic_rgc.controls.figures`).
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 import os
 import subprocess
@@ -37,6 +36,8 @@ from sonic_rgc.errors import (
 )
 from sonic_rgc.fsutil import DirLock, atomic_write_text, ensure_dir
 from sonic_rgc.rundir import ControlsRunDir
+from sonic_rgc.sweep.local import launch_local
+from sonic_rgc.sweep.runner import RunResult, subprocess_env
 
 CORE_METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "oracle")
 """The paper's methods for every task (PLR and TSCL are available but cost another half of the budget)."""
@@ -127,54 +128,35 @@ def store_run(job: AgentJob) -> None:
         atomic_write_text(job.stored / name, (job.work / name).read_text())
 
 
-def execute(job: AgentJob) -> tuple[str, str, float]:
-    """Train (or resume) and test one agent in a subprocess, then store it: (name, state, seconds)."""
+def execute(job: AgentJob) -> RunResult:
+    """Train (or resume) and test one agent in a subprocess, then store it."""
     started = time.perf_counter()
     ensure_dir(job.work, "controls work folder")
     cfg = job.config
     command = [sys.executable, "-m", "sonic_rgc.cli.controls", "train", "--run-dir", str(job.work),
                "--task", cfg.task, "--method", cfg.method, "--seed", str(cfg.seed),
                "--train-steps", str(cfg.budget_steps)]  # fmt: skip
-    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
-    with open(job.work / "train.log", "a") as log:
-        code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+    log_path = job.work / "train.log"
+    with open(log_path, "a") as log:
+        code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(1))
+    seconds = time.perf_counter() - started
     if code != 0 or not ControlsRunDir(job.work).is_finished():
-        return job.name, f"failed (exit {code}; see {job.work / 'train.log'})", time.perf_counter() - started
+        return RunResult(job.name, "failed", seconds, error=f"exit {code}; see {log_path}")
     store_run(job)
-    return job.name, "done", time.perf_counter() - started
+    return RunResult(job.name, "done", seconds)
 
 
 def launch(
-    jobs: Sequence[AgentJob], sweep: ControlsSweepConfig, on_result: Callable[[tuple[str, str, float]], None]
+    jobs: Sequence[AgentJob], sweep: ControlsSweepConfig, on_result: Callable[[RunResult], None]
 ) -> None:
-    """Run ``jobs`` with the sweep's launcher; ``on_result`` as each ends."""
+    """Run ``jobs`` with the sweep's launcher (the Figure 2 sweep's, one core per agent)."""
     if sweep.launcher == "local":
-        with concurrent.futures.ThreadPoolExecutor(sweep.max_parallel, thread_name_prefix="controls") as pool:
-            for future in concurrent.futures.as_completed([pool.submit(execute, job) for job in jobs]):
-                on_result(future.result())
+        launch_local(jobs, sweep.max_parallel, on_result, execute)
         return
-    from sonic_rgc.sweep.ray_launcher import import_ray, start_local_cluster, worker_env
+    from sonic_rgc.sweep.ray_launcher import launch_ray
 
-    runtime_env = {"env_vars": worker_env()}
-    if sweep.ray_address is None:
-        ray = start_local_cluster(num_cpus=sweep.max_parallel, runtime_env=runtime_env)
-    else:
-        ray = import_ray()
-        ray.init(address=sweep.ray_address, runtime_env=runtime_env, log_to_driver=False)
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(execute)
-        pending = {remote.remote(job): job for job in jobs}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            job = pending.pop(ready[0])
-            try:
-                on_result(ray.get(ready[0]))
-            except ray.exceptions.RayError as exc:
-                on_result((job.name, f"failed (the Ray task failed: {exc})", 0.0))
-    finally:
-        ray.shutdown()
+    launch_ray(jobs, address=sweep.ray_address, max_parallel=sweep.max_parallel, cpus_per_run=1,
+               gpus_per_run=0.0, on_result=on_result, execute=execute, name=lambda job: job.name)  # fmt: skip
 
 
 def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print) -> list[Path]:
@@ -189,13 +171,13 @@ def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print)
         with DirLock(sweep.work_dir, "controls sweep"):
             done = 0
 
-            def on_result(result: tuple[str, str, float]) -> None:
+            def on_result(result: RunResult) -> None:
                 nonlocal done
-                name, state, seconds = result
                 done += 1
-                if state != "done":
-                    failed.append(f"{name}: {state}")
-                log(f"[controls] {done}/{len(todo)} {name} {state} in {seconds:.0f} s")
+                state = result.state if result.error is None else f"{result.state} ({result.error})"
+                if result.state != "done":
+                    failed.append(f"{result.name}: {state}")
+                log(f"[controls] {done}/{len(todo)} {result.name} {state} in {result.seconds:.0f} s")
 
             launch(todo, sweep, on_result)
     if failed:

@@ -26,8 +26,6 @@ uninterrupted run would. When training ends, the agent is tested on every settin
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import time
 from dataclasses import dataclass, field
@@ -39,7 +37,7 @@ import numpy as np
 from sonic_rgc.controls.config import ControlsConfig
 from sonic_rgc.controls.ddpg import DDPGAgent
 from sonic_rgc.controls.envs import TaskEnv, make_env
-from sonic_rgc.controls.evaluation import play_test_grid, write_evaluation
+from sonic_rgc.controls.evaluation import play_test_grid, rows_csv, write_evaluation
 from sonic_rgc.curricula import Curriculum, Round, RoundOutcome, make_curriculum
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import DirLock, atomic_write_json, atomic_write_text, ensure_dir
@@ -277,8 +275,8 @@ class ControlsTrainer:
         self.state = LoopState(**data["loop"])
 
     def _write_records(self) -> None:
-        atomic_write_text(self.run.episodes, _csv(self.state.episodes))
-        atomic_write_text(self.run.curriculum, _csv(self.state.curriculum))
+        atomic_write_text(self.run.episodes, rows_csv(self.state.episodes))
+        atomic_write_text(self.run.curriculum, rows_csv(self.state.curriculum))
 
     def _finish(self) -> dict[str, Any]:
         self._write_records()
@@ -312,18 +310,6 @@ class ControlsTrainer:
         atomic_write_json(self.run.metadata, metadata)
         self.run.checkpoint.unlink(missing_ok=True)
         return metadata
-
-
-def _csv(rows: list[dict[str, Any]]) -> str:
-    """Rows of dicts as CSV text (the union of keys, in first-seen order)."""
-    columns: dict[str, None] = {}
-    for row in rows:
-        columns.update(dict.fromkeys(row))
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    return buffer.getvalue()
 
 
 def train_agent(config: ControlsConfig, run_dir: Path) -> dict[str, Any]:

@@ -7,13 +7,22 @@ from __future__ import annotations
 
 import concurrent.futures
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
-from sonic_rgc.sweep.runner import RunResult, RunTask, execute_run
+from sonic_rgc.sweep.runner import RunResult, execute_run
+
+Task = TypeVar("Task")
 
 
-def launch_local(tasks: Sequence[RunTask], max_parallel: int, on_result: Callable[[RunResult], None]) -> None:
-    """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes."""
+def launch_local(
+    tasks: Sequence[Task],
+    max_parallel: int,
+    on_result: Callable[[RunResult], None],
+    execute: Callable[[Task], RunResult] = execute_run,
+) -> None:
+    """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes.
+    Each task is ``execute(task)``: a Figure 2 sweep's run by default, a controls agent for that track."""
     with concurrent.futures.ThreadPoolExecutor(max_workers=max_parallel, thread_name_prefix="sweep") as pool:
-        futures = [pool.submit(execute_run, task) for task in tasks]
+        futures = [pool.submit(execute, task) for task in tasks]
         for future in concurrent.futures.as_completed(futures):
             on_result(future.result())

@@ -20,9 +20,12 @@ import importlib
 import os
 from collections.abc import Callable, Sequence
 from types import ModuleType
+from typing import Any, TypeVar
 
 from sonic_rgc.errors import ConfigError, SonicRgcError
-from sonic_rgc.sweep.runner import RunResult, RunTask, execute_run, package_root
+from sonic_rgc.sweep.runner import RunResult, execute_run, package_root
+
+Task = TypeVar("Task")
 
 
 def import_ray() -> ModuleType:
@@ -83,19 +86,27 @@ def start_local_cluster(*, num_cpus: int, runtime_env: dict[str, object]) -> Mod
     return ray
 
 
+def _sweep_run_name(task: Any) -> str:
+    return task.run.name
+
+
 def launch_ray(
-    tasks: Sequence[RunTask],
+    tasks: Sequence[Task],
     *,
     address: str | None,
     max_parallel: int,
     cpus_per_run: int,
     gpus_per_run: float,
     on_result: Callable[[RunResult], None],
+    execute: Callable[[Task], RunResult] = execute_run,
+    name: Callable[[Task], str] = _sweep_run_name,
 ) -> None:
     """Execute ``tasks`` as Ray tasks of ``cpus_per_run`` CPUs and ``gpus_per_run`` GPUs each.
 
     ``address`` None starts a local cluster of ``max_parallel * cpus_per_run`` CPUs (so at most
     ``max_parallel`` runs at once); otherwise the cluster at ``address`` decides how many run at once.
+    Each task is ``execute(task)`` (a Figure 2 sweep's run by default; the controls track passes its
+    agents); a Ray task that dies is reported as a failed ``RunResult`` named ``name(task)``.
     """
     runtime_env = {"env_vars": worker_env()}
     try:
@@ -110,7 +121,7 @@ def launch_ray(
             f"could not {where}: {exc}; check --ray-address (auto on a cluster node)"
         ) from None
     try:
-        remote = ray.remote(num_cpus=cpus_per_run, num_gpus=gpus_per_run, max_retries=0)(execute_run)
+        remote = ray.remote(num_cpus=cpus_per_run, num_gpus=gpus_per_run, max_retries=0)(execute)
         pending = {remote.remote(task): task for task in tasks}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -118,7 +129,7 @@ def launch_ray(
             try:
                 result = ray.get(ready[0])
             except ray.exceptions.RayError as exc:
-                result = RunResult(task.run.name, "failed", 0.0, error=f"the Ray task failed: {exc}")
+                result = RunResult(name(task), "failed", 0.0, error=f"the Ray task failed: {exc}")
             on_result(result)
     finally:
         ray.shutdown()
