@@ -227,7 +227,14 @@ choice are in docs/results/fair-loop.md.
   terminal would teach the agent are worthless."""
 
 
-PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU}
+CPU_SHORT = dataclasses.replace(CPU, reward_scale=0.01, v_min=-10.0, v_max=100.0)
+"""``cpu`` with rewards scaled by 0.01 onto the support [-10, 100]: for short acts (the synthetic
+``short`` difficulty), where unscaled contest rewards pay more per pixel and saturate [-1000, 1000]
+(a lead measured on one act: 25 of 42 training episodes completed in 15k steps with this scaling,
+against 7 of 48 unscaled). Returns are logged in contest units; only the replay is scaled.
+The measurements are in docs/results/learning.md."""
+
+PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU, "cpu-short": CPU_SHORT}
 """The named presets."""
 
 

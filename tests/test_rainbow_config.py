@@ -43,7 +43,7 @@ def test_cpu_preset_is_smaller_than_contest():
 
 
 def test_unknown_preset_lists_valid_names():
-    with pytest.raises(RainbowError, match=r"unknown Rainbow preset 'atari'.*contest, cpu, hessel"):
+    with pytest.raises(RainbowError, match=r"unknown Rainbow preset 'atari'.*contest, cpu, cpu-short, hessel"):
         get_preset("atari")
 
 

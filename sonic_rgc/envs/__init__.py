@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.wrappers import TimeLimit
 
+from sonic_rgc.envs.synthetic.difficulty import DIFFICULTIES
 from sonic_rgc.envs.wrappers import (
     NUM_ACTIONS,
     AllowBacktracking,
@@ -27,6 +28,7 @@ from sonic_rgc.envs.wrappers import (
 )
 from sonic_rgc.errors import (
     ConfigError,
+    check_choice,
     check_fraction,
     check_non_negative_int,
     check_number,
@@ -56,11 +58,16 @@ class EnvOptions:
     (the contest's rule). For small budgets: a stuck agent otherwise plays out the time limit."""
     frame_stack: int = 4
     """Number of 84x84 frames stacked into one observation."""
+    difficulty: str = "full"
+    """Synthetic backend only: ``full`` (acts at the real game's scale) or ``short`` (the CPU-scale
+    research difficulty: each act's opening 30%, mostly inside the hazard phase-in; see
+    ``sonic_rgc.envs.synthetic.difficulty``)."""
 
     def __post_init__(self) -> None:
         check_fraction("sticky_prob", self.sticky_prob, allow_zero=True)
         check_number("reward_scale", self.reward_scale, minimum=0.0, inclusive=False)
         check_non_negative_int("stall_limit_steps", self.stall_limit_steps, note="0 = off")
+        check_choice("difficulty", self.difficulty, DIFFICULTIES)
         for name in ("frames_per_step", "time_limit_steps", "frame_stack"):
             check_positive_int(name, getattr(self, name))
 
@@ -73,16 +80,22 @@ def _options(options: EnvOptions | None, overrides: dict[str, Any]) -> EnvOption
     return dataclasses.replace(options or EnvOptions(), **overrides)
 
 
-def make_raw_env(level: Level, backend: str) -> gym.Env:
-    """The backend's raw env of ``level``: one frame per step, MultiBinary(12), 224x320x3 RGB."""
+def make_raw_env(level: Level, backend: str, difficulty: str = "full") -> gym.Env:
+    """The backend's raw env of ``level``: one frame per step, MultiBinary(12), 224x320x3 RGB.
+    ``difficulty`` picks the synthetic game's act lengths; the real games have only ``full``."""
     if backend == "retro":
+        if difficulty != "full":
+            raise ConfigError(
+                f"difficulty {difficulty!r} exists only on the synthetic backend (the real acts are "
+                "what they are); drop --env.difficulty or use --backend synthetic"
+            )
         from sonic_rgc.envs.retro import make_retro_env
 
         return make_retro_env(level)
     if backend == "synthetic":
         from sonic_rgc.envs.synthetic import SyntheticSonicEnv
 
-        return SyntheticSonicEnv(level.game, level.state)
+        return SyntheticSonicEnv(level.game, level.state, difficulty=difficulty)
     raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
 
 
@@ -119,7 +132,7 @@ def make_env(
         raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     level = level if isinstance(level, Level) else Level.parse(level)
     opts = _options(options, overrides)
-    return wrap_contest(make_raw_env(level, backend), level, seed, opts)
+    return wrap_contest(make_raw_env(level, backend, opts.difficulty), level, seed, opts)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ class TrainConfig:
     """``retro`` (the real games; needs the ROMs), ``synthetic`` (the procedural stand-in), or ``auto``:
     retro when the split's game ROM is imported, else synthetic (the choice is printed and recorded)."""
     preset: str = "cpu"
-    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel`` or ``cpu``."""
+    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel``, ``cpu`` or ``cpu-short``."""
     rainbow: RainbowConfig | None = None
     """The resolved Rainbow hyperparameters (the preset with any overrides applied); None takes the
     ``preset``'s own, so a config built in Python trains with the preset it records."""

@@ -28,7 +28,7 @@ from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, EnvFault, RomNotFoundError, check_choice
+from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError, check_choice
 from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, load_split
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
@@ -386,6 +386,11 @@ def train(
         raise RomNotFoundError(
             f"--backend retro: the ROM of {', '.join(missing)} is not imported into stable-retro; if you "
             f"own the game, import it with `{IMPORT_COMMAND}`, or train with --backend synthetic"
+        )
+    if backend == "retro" and config.env.difficulty != "full":
+        raise ConfigError(
+            f"--env.difficulty {config.env.difficulty} exists only on the synthetic backend, and this run "
+            f"uses retro ({reason}); train with --backend synthetic or drop --env.difficulty"
         )
     resolved = resolve_config(config, backend)
     device = resolve_device(config.device)

@@ -1,6 +1,7 @@
 """Difficulty calibration: the contest return of simple policies and of the solver on each level.
 
-``python -m sonic_rgc.envs.synthetic.calibrate [--levels GAME:STATE ...] [--csv FILE ...]`` plays, at
+``python -m sonic_rgc.envs.synthetic.calibrate [--levels GAME:STATE ...] [--csv FILE ...]
+[--difficulty full|short]`` plays, at
 the agent's level (the contest's 7 actions, 4 frames each, 4,500 steps, no sticky actions): a uniform
 random policy (mean over seeds), "hold RIGHT", "RIGHT with a jump every k steps" and the solver's plan,
 and prints a markdown table of contest returns (progress 9000 + time bonus up to 1000). Each ``--csv``
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 
 from sonic_rgc.envs.synthetic import physics
 from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, FRAME_SKIP, RIGHT, B
+from sonic_rgc.envs.synthetic.difficulty import DIFFICULTIES
 from sonic_rgc.envs.synthetic.env import ContestReward, load_level
 from sonic_rgc.envs.synthetic.layout import Layout
 from sonic_rgc.envs.synthetic.levels import GAMES, canonical_game, game_states, resolve_level
@@ -63,10 +65,10 @@ def jump_every(k: int) -> Policy:
 
 
 def calibrate_level(
-    game: str, state: str, jump_periods: Sequence[int], random_seeds: int
+    game: str, state: str, jump_periods: Sequence[int], random_seeds: int, difficulty: str = "full"
 ) -> dict[str, float]:
     """Contest returns of every policy on one level (random: mean over ``random_seeds`` seeds)."""
-    layout = load_level(game, state).layout
+    layout = load_level(game, state, difficulty).layout
     row = {
         "random": sum(play(layout, random_policy(s)).contest_return for s in range(random_seeds))
         / random_seeds,
@@ -108,6 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--csv", nargs="*", default=[], help="level lists (game,state); adds mean rows")
     parser.add_argument("--jump-every", type=int, nargs="*", default=[5, 10, 20], help="k of 'jump every k'")
     parser.add_argument("--random-seeds", type=int, default=5, help="episodes of the random policy per level")
+    parser.add_argument("--difficulty", choices=DIFFICULTIES, default="full", help="the synthetic difficulty")
     args = parser.parse_args(argv)
     groups = {path: _read_csv(path) for path in args.csv}
     levels = [_parse_level(t) for t in args.levels]
@@ -117,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     levels = list(dict.fromkeys((canonical_game(g), s) for g, s in levels))
     for g, s in levels:
         resolve_level(g, s)
-    rows = {lv: calibrate_level(*lv, args.jump_every, args.random_seeds) for lv in levels}
+    rows = {lv: calibrate_level(*lv, args.jump_every, args.random_seeds, args.difficulty) for lv in levels}
     columns = list(next(iter(rows.values())))
     print("| game | level | " + " | ".join(columns) + " |")
     print("|---|---|" + "---|" * len(columns))

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from sonic_rgc.envs.synthetic import physics
+from sonic_rgc.envs.synthetic.difficulty import difficulty_knobs
 from sonic_rgc.envs.synthetic.generator import generate_layout
 from sonic_rgc.envs.synthetic.layout import SCREEN_HEIGHT, SCREEN_WIDTH, Layout
 from sonic_rgc.envs.synthetic.levels import LevelName, resolve_level
@@ -50,10 +51,11 @@ LEVEL_CACHE_SIZE = 20
 
 
 @lru_cache(maxsize=LEVEL_CACHE_SIZE)
-def load_level(game: str, state: str) -> LoadedLevel:
-    """Generate (once per process) the level ``state`` of ``game``; LevelError for unknown names."""
+def load_level(game: str, state: str, difficulty: str = "full") -> LoadedLevel:
+    """Generate (once per process) the level ``state`` of ``game`` at ``difficulty`` (difficulty.py);
+    LevelError for unknown names."""
     name = resolve_level(game, state)
-    layout = generate_layout(name.spec.knobs, name.seed)
+    layout = generate_layout(difficulty_knobs(name.spec.knobs, difficulty), name.seed)
     image, patches = render_static(layout, name.spec.theme)
     image.flags.writeable = False
     for patch in patches:
@@ -99,7 +101,9 @@ class SyntheticSonicEnv(gym.Env):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 60}
 
-    def __init__(self, game: str, state: str, render_mode: str | None = None) -> None:
+    def __init__(
+        self, game: str, state: str, render_mode: str | None = None, difficulty: str = "full"
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode={render_mode!r}: the synthetic env supports None or 'rgb_array'")
         self.render_mode = render_mode
@@ -107,7 +111,8 @@ class SyntheticSonicEnv(gym.Env):
         self.action_space = gym.spaces.MultiBinary(len(BUTTONS))
         self.observation_space = gym.spaces.Box(0, 255, (SCREEN_HEIGHT, SCREEN_WIDTH, 3), np.uint8)
         self._game = game
-        self._level = load_level(game, state)
+        self._difficulty = difficulty
+        self._level = load_level(game, state, difficulty)
         self._next_state: str | None = None
         self._start()
 
@@ -123,7 +128,7 @@ class SyntheticSonicEnv(gym.Env):
 
     def load_state(self, state_name: str, inttype: object = None) -> None:
         """Play ``state_name`` of the same game from the next reset (LevelError if unknown)."""
-        load_level(self._game, state_name)
+        load_level(self._game, state_name, self._difficulty)
         self._next_state = state_name
 
     def _start(self) -> None:
@@ -144,7 +149,7 @@ class SyntheticSonicEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         if self._next_state is not None:
-            self._level = load_level(self._game, self._next_state)
+            self._level = load_level(self._game, self._next_state, self._difficulty)
             self._next_state = None
         self._start()
         return self._frame.copy(), self._info()
