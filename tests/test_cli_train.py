@@ -340,3 +340,13 @@ def test_an_uninterrupted_run_logs_its_last_scalars_once(tmp_path: Path) -> None
     assert [e.step for e in events.Images("curriculum/heatmap")] == [200]
     logged = [(r["step"], r["value"]) for r in rows(run_dir / "curriculum.csv")]
     assert len(logged) == len(set(logged)) == 2 * 13
+
+
+def test_the_short_difficulty_is_refused_on_the_real_emulator(tmp_path: Path) -> None:
+    split = tmp_path / "airstriker.csv"
+    split.write_text("game,state,set\nAirstriker-Genesis,Level1,train\n")
+    args = ["--split", str(split), "--backend", "retro", "--env.difficulty", "short", "--total-steps", "10"]
+    result = run([*TRAIN, *args, "--run-dir", str(tmp_path / "r")])
+    assert result.returncode == 2, result.stderr
+    assert "exists only on the synthetic backend" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "r").exists(), "a refused run left a run directory"
