@@ -43,7 +43,8 @@ def test_cpu_preset_is_smaller_than_contest():
 
 
 def test_unknown_preset_lists_valid_names():
-    with pytest.raises(RainbowError, match=r"unknown Rainbow preset 'atari'.*contest, cpu, cpu-short, hessel"):
+    valid = "contest, cpu, cpu-short, hessel"
+    with pytest.raises(RainbowError, match=rf"unknown Rainbow preset 'atari'.*{valid}"):
         get_preset("atari")
 
 
