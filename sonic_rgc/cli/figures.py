@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
 import tyro
 
 from sonic_rgc.cli import guarded
-from sonic_rgc.fsutil import ensure_dir
+from sonic_rgc.fsutil import atomic_write_text, ensure_dir
 from sonic_rgc.results import (
     DEFAULT_REPS,
     aggregate,
@@ -21,6 +21,14 @@ from sonic_rgc.results import (
     markdown,
     write_csv,
     write_markdown,
+)
+from sonic_rgc.results.learning import (
+    agents_needed,
+    curves_figure,
+    group_joint_runs,
+    read_random_play,
+    report_markdown,
+    split_report,
 )
 from sonic_rgc.results.tables import missing_markdown
 from sonic_rgc.rundir import FIGURE_FORMATS, RunDir
@@ -38,6 +46,29 @@ class Figure2Args:
     """Bootstrap replications per confidence interval."""
     seed: int = 0
     """Seed of the bootstrap resampling (same seed, same intervals)."""
+
+
+@dataclass
+class LearningArgs:
+    """The CPU-scale benchmark's report: Joint's learning curves, generalization gap and power analysis."""
+
+    sweep_dir: Annotated[Path, tyro.conf.Positional]
+    """A sweep directory or results store of Joint runs with learning-curve points."""
+    random_dir: Path | None = None
+    """Random-play evaluations, one per split: RANDOM_DIR/<split>/levels.csv (evaluate.py --policy random
+    --levels all); without it the random-play columns are left out."""
+    out_dir: Path | None = None
+    """Where report.md and learning_curves.png/.pdf go (default SWEEP_DIR/figures)."""
+    windows: int = 5
+    """Equal parts of the budget for the curves (match the sweep's --curve-points)."""
+    effect: float = 1.15
+    """The ratio between curricula the power analysis asks to resolve."""
+    agents: list[int] = field(default_factory=lambda: [5, 10, 15, 20, 30, 40, 60])
+    """Agent counts per curriculum the power analysis tries, in order (it stops at 80% power)."""
+    reps: int = DEFAULT_REPS
+    """Bootstrap replications per confidence interval."""
+    seed: int = 0
+    """Seed of the bootstrap resampling and of the simulated experiments."""
 
 
 @dataclass
@@ -78,6 +109,29 @@ def run_figure2(args: Figure2Args) -> list[Path]:
     return written
 
 
+def run_learning(args: LearningArgs) -> list[Path]:
+    """Write the benchmark's tables and curves; print the tables."""
+    out_dir = args.out_dir if args.out_dir is not None else args.sweep_dir / "figures"
+    groups = group_joint_runs(load_sweep(args.sweep_dir))
+    reports, needed = [], {}
+    for split, runs in groups.items():
+        random_csv = args.random_dir / split / "levels.csv" if args.random_dir is not None else None
+        random = read_random_play(random_csv) if random_csv is not None else None
+        report = split_report(runs, args.windows, random, reps=args.reps, seed=args.seed)
+        reports.append(report)
+        needed[split] = agents_needed(
+            report.test_scores, effect=args.effect, candidates=args.agents, seed=args.seed
+        )
+    ensure_dir(out_dir, "--out-dir")
+    text = report_markdown(reports, needed)
+    report_path = out_dir / "report.md"
+    atomic_write_text(report_path, text)
+    written = [report_path, *curves_figure(reports, out_dir / "learning_curves")]
+    print(text, end="")
+    print("wrote: " + ", ".join(str(p) for p in written))
+    return written
+
+
 def run_figure6(args: Figure6Args) -> list[Path]:
     """Write one run's Figure 6 heat-map."""
     stem = args.out if args.out is not None else RunDir(args.run_dir).figure6
@@ -106,6 +160,12 @@ def main_figure2(argv: list[str] | None = None) -> None:
     """Console entry point ``sonic-rgc-figure2`` (and scripts/figure2.py)."""
     argv = sys.argv[1:] if argv is None else argv
     guarded(lambda: run_figure2(tyro.cli(Figure2Args, args=argv, prog="figure2.py")))
+
+
+def main_learning(argv: list[str] | None = None) -> None:
+    """Entry point of scripts/learning.py."""
+    argv = sys.argv[1:] if argv is None else argv
+    guarded(lambda: run_learning(tyro.cli(LearningArgs, args=argv, prog="learning.py")))
 
 
 def main_figure6(argv: list[str] | None = None) -> None:

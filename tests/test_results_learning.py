@@ -1,0 +1,117 @@
+"""The CPU-scale benchmark's report: training windows, the gap's interval, power, and the CLI."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sonic_rgc.results.errors import ResultsError
+from sonic_rgc.results.learning import agents_needed, power, ratio_band, training_windows
+from sonic_rgc.results.load import load_sweep
+from sonic_rgc.results.testing import write_levels_csv, write_run, write_sweep
+from sonic_rgc.rundir import EPISODE_COLUMNS, RunDir
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def write_episodes(run_dir: Path, rows: list[tuple[int, str, float, int]]) -> None:
+    """episodes.csv with (step, kind, return, kept) rows."""
+    with open(RunDir(run_dir).episodes, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EPISODE_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for step, kind, value, kept in rows:
+            writer.writerow(
+                {"step": step, "eval_step": 0, "wall_time_s": 0, "kind": kind, "level": "G/A.Act1",
+                 "return": value, "length": 10, "round": 0, "index": 0, "kept": kept}
+            )  # fmt: skip
+
+
+def fabricated_sweep(root: Path, seeds: int = 4) -> None:
+    write_sweep(root, [("toy-split", "joint", s) for s in range(seeds)], total_steps=1_000)
+    for s in range(seeds):
+        run_dir = root / "runs" / f"toy-split-joint-s{s}"
+        write_run(
+            run_dir, seed=s, total_steps=1_000, train={"A.Act1": 100.0 + s, "A.Act2": 300.0 + s},
+            test={"B.Act1": 100.0 + s}, curve={500: {"B.Act1": 50.0 + s}}, updates=400,
+        )  # fmt: skip
+        write_episodes(run_dir, [(200, "train", 10.0, 1), (400, "train", 30.0, 1), (900, "train", 80.0, 1)])
+        levels = RunDir(run_dir).final_evaluation("train").levels_csv
+        text = levels.read_text().splitlines()
+        header = text[0].split(",")
+        first = text[1].split(",")
+        first[header.index("completion_rate")] = "0.5"  # one of the two training acts completed
+        levels.write_text("\n".join([text[0], ",".join(first), *text[2:]]) + "\n")
+
+
+def test_training_windows_average_the_kept_training_episodes_per_part_of_the_budget(tmp_path: Path) -> None:
+    fabricated_sweep(tmp_path)
+    run = load_sweep(tmp_path).runs[0]
+    write_episodes(
+        run.path,
+        [(1, "train", 2.0, 1), (500, "train", 4.0, 1), (501, "train", 10.0, 1), (600, "eval", 99.0, 1),
+         (700, "train", 99.0, 0), (1_000, "train", 20.0, 1)],
+    )  # fmt: skip
+    assert training_windows(run, 2) == [3.0, 15.0]
+    assert training_windows(run, 4) == [2.0, 4.0, 10.0, 20.0]
+    assert training_windows(run, 10)[1] is None
+
+
+def test_ratio_band_resamples_paired_agents() -> None:
+    rng = np.random.default_rng(0)
+    band = ratio_band(np.array([1.0, 2.0, 3.0]), np.array([2.0, 4.0, 6.0]), 500, rng)
+    assert band.mean == band.low == band.high == pytest.approx(0.5)
+    spread = ratio_band(np.array([1.0, 4.0, 2.0, 6.0]), np.array([2.0, 2.0, 2.0, 2.0]), 2_000, rng)
+    assert spread.mean == pytest.approx(13 / 8)
+    assert spread.low < spread.mean < spread.high
+
+
+def test_power_grows_with_agents_and_stays_low_without_an_effect() -> None:
+    scores = np.random.default_rng(1).lognormal(mean=8.0, sigma=0.4, size=10)
+    few, many = power(scores, 3, experiments=200, reps=400), power(scores, 60, experiments=200, reps=400)
+    assert few < 0.5 < many
+    assert power(scores, 20, effect=1.0, experiments=200, reps=400) <= 0.1
+    assert power(np.full(5, 100.0), 2, experiments=20, reps=100) == 1.0  # no spread: always resolved
+    with pytest.raises(ResultsError, match="at least two agents"):
+        power([1.0], 5)
+
+
+def test_agents_needed_stops_at_the_first_count_with_enough_power() -> None:
+    n, tried = agents_needed(np.full(5, 100.0), candidates=[2, 5, 10])
+    assert n == 2 and list(tried) == [2]
+    noisy = np.array([1.0, 100.0, 1.0, 100.0])
+    n, tried = agents_needed(noisy, candidates=[2, 3])
+    assert n is None and list(tried) == [2, 3]
+
+
+def test_the_cli_writes_the_report_and_the_curves(tmp_path: Path) -> None:
+    fabricated_sweep(tmp_path / "sweep")
+    write_levels_csv(
+        tmp_path / "random" / "toy-split" / "levels.csv", "train", {"A.Act1": 40.0, "A.Act2": 60.0}
+    )
+    text = (tmp_path / "random" / "toy-split" / "levels.csv").read_text()
+    (tmp_path / "random" / "toy-split" / "levels.csv").write_text(
+        text + "SonicTheHedgehog-Genesis-v0/B.Act1,test,2,45,0,45,45,0,4500\n"
+    )
+    cmd = [sys.executable, str(REPO / "scripts" / "learning.py"), str(tmp_path / "sweep"),
+           "--random-dir", str(tmp_path / "random"), "--out-dir", str(tmp_path / "out"), "--windows", "2",
+           "--agents", "2", "4", "--reps", "200"]  # fmt: skip
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert result.returncode == 0, result.stderr
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "| 500 | 20 [20, 20] | 52 [" in report  # training episodes of (0, 500]; the step-500 point
+    assert "| 1,000 | 80 [80, 80] | 102 [" in report  # the final evaluation closes the curve
+    assert "| toy-split | 4 | 400 | 202 [" in report
+    assert "| 0.50 [0.50, 0.51] | 0.50 [0.50, 0.50] | 50 / 45 (0.90) | 4.03x |" in report
+    assert "| toy-split | 102, 1 (0.01) | 2: 1.00 | 2 |" in report
+    assert (tmp_path / "out" / "learning_curves.png").stat().st_size > 0
+    missing = subprocess.run(
+        [*cmd[:3], "--random-dir", str(tmp_path / "nowhere"), "--out-dir", str(tmp_path / "out2")],
+        capture_output=True, text=True, timeout=120, cwd=REPO,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    assert "nowhere/toy-split/levels.csv" in missing.stderr
