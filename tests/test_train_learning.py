@@ -1,11 +1,13 @@
-"""The learning check: Joint Rainbow with the ``cpu`` preset beats the random policy on its training
-levels within a CI budget (real CLI in subprocesses, synthetic backend).
+"""The one-act learning check: Joint Rainbow (``cpu-short`` preset) on one short synthetic act learns
+to beat random play by a wide margin within a CI budget (real CLI in subprocesses).
 
-Split: SpringYardZone.Act3 and MarbleZone.Act2 of Sonic 1 for training (GreenHillZone.Act2 held out,
-unused here). Budget: 12k agent steps on 2 workers, episodes cut after 150 steps without progress.
-The agent is scored with the policy it trains with (``--policy noisy``), 4 episodes per level,
-against uniformly random actions under the same preprocessing, 12 episodes per level. The margin
-was set below the measured ratios, which are in docs/results/fair-loop.md."""
+Act: SpringYardZone.Act3 of Sonic 1 at the ``short`` difficulty (a training act of sonic1-split1;
+random play scores about 1,400 on it under this preprocessing, the solver 9,969). Budget: 8k agent
+steps on 2 workers, episodes cut after 150 steps without progress (the CPU-scale benchmark's
+setting, docs/results/learning.md). The agent is scored with the policy it trains with
+(``--policy noisy``), 10 episodes, against uniformly random actions under the same preprocessing.
+The margin was set below the ratios measured on seeds 0-2 before it was pinned (in
+docs/results/learning.md)."""
 
 from __future__ import annotations
 
@@ -22,10 +24,11 @@ from sonic_rgc.envs import make_env
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
-LEVELS = ("SonicTheHedgehog-Genesis/SpringYardZone.Act3", "SonicTheHedgehog-Genesis/MarbleZone.Act2")
-TRAIN_STEPS = 12_000
+LEVEL = "SonicTheHedgehog-Genesis/SpringYardZone.Act3"
+HELD_OUT = "SonicTheHedgehog-Genesis/SpringYardZone.Act1"
+TRAIN_STEPS = 8_000
 STALL_LIMIT_STEPS = 150
-EVAL_EPISODES = 4
+EVAL_EPISODES = 10
 RANDOM_EPISODES = 12
 MARGIN = 1.5
 """The trained agent's mean return (noisy policy) must exceed the random policy's by this factor."""
@@ -33,7 +36,9 @@ MARGIN = 1.5
 
 def random_policy_return(level: str, episodes: int, seed: int = 0) -> float:
     """Mean contest return of uniformly random actions, under the same preprocessing."""
-    env = make_env(level, backend="synthetic", seed=seed, stall_limit_steps=STALL_LIMIT_STEPS)
+    env = make_env(
+        level, backend="synthetic", seed=seed, stall_limit_steps=STALL_LIMIT_STEPS, difficulty="short"
+    )
     rng = np.random.default_rng(seed)
     returns = []
     for _ in range(episodes):
@@ -43,25 +48,24 @@ def random_policy_return(level: str, episodes: int, seed: int = 0) -> float:
             if terminated or truncated:
                 returns.append(info["episode"]["return"])
                 break
+    env.close()
     return float(np.mean(returns))
 
 
 @pytest.mark.slow
-def test_joint_agent_beats_the_random_policy_on_its_training_levels(tmp_path: Path) -> None:
+def test_joint_agent_learns_one_short_act(tmp_path: Path) -> None:
     split = tmp_path / "split.csv"
-    split.write_text(
-        "game,state,set\n"
-        + "".join(f"{lvl.split('/')[0]},{lvl.split('/')[1]},train\n" for lvl in LEVELS)
-        + "SonicTheHedgehog-Genesis,GreenHillZone.Act2,test\n"
-    )
+    rows = [f"{LEVEL.replace('/', ',')},train", f"{HELD_OUT.replace('/', ',')},test"]
+    split.write_text("game,state,set\n" + "\n".join(rows) + "\n")
     run_dir = tmp_path / "run"
     train = [
         sys.executable, str(REPO / "scripts" / "train.py"),
-        "--split", str(split), "--curriculum", "joint", "--backend", "synthetic", "--preset", "cpu",
+        "--split", str(split), "--curriculum", "joint", "--backend", "synthetic", "--preset", "cpu-short",
+        "--env.difficulty", "short", "--env.stall-limit-steps", str(STALL_LIMIT_STEPS),
         "--total-steps", str(TRAIN_STEPS), "--num-envs", "2", "--seed", "0",
-        "--env.stall-limit-steps", str(STALL_LIMIT_STEPS), "--run-dir", str(run_dir), "--quiet",
+        "--run-dir", str(run_dir), "--quiet",
     ]  # fmt: skip
-    done = subprocess.run(train, capture_output=True, text=True, timeout=1500, cwd=REPO, env=ENV)
+    done = subprocess.run(train, capture_output=True, text=True, timeout=1200, cwd=REPO, env=ENV)
     assert done.returncode == 0, done.stderr[-3000:]
     evaluate = [
         sys.executable, str(REPO / "scripts" / "evaluate.py"), str(run_dir),
@@ -69,7 +73,8 @@ def test_joint_agent_beats_the_random_policy_on_its_training_levels(tmp_path: Pa
     ]  # fmt: skip
     done = subprocess.run(evaluate, capture_output=True, text=True, timeout=600, cwd=REPO, env=ENV)
     assert done.returncode == 0, done.stderr[-3000:]
-    levels = json.loads((run_dir / "eval" / "final-train" / "levels.json").read_text())["levels"]
-    trained = float(np.mean([row["mean_return"] for row in levels]))
-    random = float(np.mean([random_policy_return(level, RANDOM_EPISODES) for level in LEVELS]))
+    (level,) = json.loads((run_dir / "eval" / "final-train" / "levels.json").read_text())["levels"]
+    random = random_policy_return(LEVEL, RANDOM_EPISODES)
+    trained = level["mean_return"]
+    print(f"trained agent {trained:.0f}, random policy {random:.0f}: {trained / random:.2f}x")
     assert trained > MARGIN * random, f"trained agent {trained:.0f} vs random policy {random:.0f}"
