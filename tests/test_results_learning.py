@@ -115,3 +115,13 @@ def test_the_cli_writes_the_report_and_the_curves(tmp_path: Path) -> None:
     )  # fmt: skip
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
     assert "nowhere/toy-split/levels.csv" in missing.stderr
+
+
+def test_one_agent_gets_its_tables_but_no_power_analysis(tmp_path: Path) -> None:
+    fabricated_sweep(tmp_path / "sweep", seeds=1)
+    cmd = [sys.executable, str(REPO / "scripts" / "learning.py"), str(tmp_path / "sweep"), "--reps", "100"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert result.returncode == 0, result.stderr
+    report = (tmp_path / "sweep" / "figures" / "report.md").read_text()
+    assert "| toy-split | 1 | 400 | 200 [200, 200] |" in report  # no random play given: its columns say "-"
+    assert "| toy-split | 1 agent: no spread to resample | - | - |" in report

@@ -119,9 +119,10 @@ def run_learning(args: LearningArgs) -> list[Path]:
         random = read_random_play(random_csv) if random_csv is not None else None
         report = split_report(runs, args.windows, random, reps=args.reps, seed=args.seed)
         reports.append(report)
-        needed[split] = agents_needed(
-            report.test_scores, effect=args.effect, candidates=args.agents, seed=args.seed
-        )
+        if report.agents >= 2:  # a spread needs two agents; the table says so for fewer
+            needed[split] = agents_needed(
+                report.test_scores, effect=args.effect, candidates=args.agents, seed=args.seed
+            )
     ensure_dir(out_dir, "--out-dir")
     text = report_markdown(reports, needed)
     report_path = out_dir / "report.md"

@@ -252,7 +252,8 @@ def _fmt(band: Band | None, digits: int = 0) -> str:
 def report_markdown(
     reports: Sequence[SplitReport], needed: Mapping[str, tuple[int | None, dict[int, float]]]
 ) -> str:
-    """The benchmark's tables: curves per split, the final scores and gap, and the power analysis."""
+    """The benchmark's tables: curves per split, the final scores and gap, and the power analysis
+    (``needed`` per split, from :func:`agents_needed`; a split without an entry had too few agents)."""
     lines = ["## Learning curves (mean over agents, 95% bootstrap CI)", ""]
     for rep in reports:
         lines += [
@@ -303,6 +304,9 @@ def report_markdown(
         "| --- | --- | --- | ---: |",
     ]
     for rep in reports:
+        if rep.split not in needed:
+            lines.append(f"| {rep.split} | {rep.agents} agent: no spread to resample | - | - |")
+            continue
         scores = np.asarray(rep.test_scores)
         n, tried = needed[rep.split]
         powers = ", ".join(f"{k}: {v:.2f}" for k, v in tried.items())
