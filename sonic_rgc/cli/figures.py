@@ -31,7 +31,7 @@ from sonic_rgc.results.learning import (
     split_report,
 )
 from sonic_rgc.results.tables import missing_markdown
-from sonic_rgc.rundir import FIGURE_FORMATS, RunDir
+from sonic_rgc.rundir import FIGURE_FORMATS, EvalDir, RunDir
 
 
 @dataclass
@@ -115,7 +115,7 @@ def run_learning(args: LearningArgs) -> list[Path]:
     groups = group_joint_runs(load_sweep(args.sweep_dir))
     reports, needed = [], {}
     for split, runs in groups.items():
-        random_csv = args.random_dir / split / "levels.csv" if args.random_dir is not None else None
+        random_csv = EvalDir(args.random_dir / split).levels_csv if args.random_dir is not None else None
         random = read_random_play(random_csv) if random_csv is not None else None
         report = split_report(runs, args.windows, random, reps=args.reps, seed=args.seed)
         reports.append(report)
