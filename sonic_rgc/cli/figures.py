@@ -115,8 +115,8 @@ def run_learning(args: LearningArgs) -> list[Path]:
     groups = group_joint_runs(load_sweep(args.sweep_dir))
     reports, needed = [], {}
     for split, runs in groups.items():
-        random_csv = EvalDir(args.random_dir / split).levels_csv if args.random_dir is not None else None
-        random = read_random_play(random_csv) if random_csv is not None else None
+        random_dir = args.random_dir / split if args.random_dir is not None else None
+        random = read_random_play(EvalDir(random_dir).levels_csv) if random_dir is not None else None
         report = split_report(runs, args.windows, random, reps=args.reps, seed=args.seed)
         reports.append(report)
         if report.agents >= 2:  # a spread needs two agents; the table says so for fewer

@@ -16,7 +16,6 @@ Read from a sweep (or its results store) of Joint runs and a random-play evaluat
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from matplotlib.figure import Figure
 from sonic_rgc.errors import check_positive_int
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, pool_curve_points, save_figure
-from sonic_rgc.results.load import RunResult, SweepResults
+from sonic_rgc.results.load import RunResult, SweepResults, read_rows
 from sonic_rgc.rundir import RunDir
 
 TRAIN, TEST = "train", "test"
@@ -89,36 +88,24 @@ def training_windows(run: RunResult, windows: int) -> list[float | None]:
     if run.total_steps is None:
         raise ResultsError(f"{run.name}: config.json has no total_steps")
     sums, counts = [0.0] * windows, [0] * windows
-    with open(RunDir(run.path).episodes, newline="") as fh:
-        for row in csv.DictReader(fh):
-            if row["kind"] != "train" or row.get("kept", "1") != "1":
-                continue
-            k = min(windows - 1, max(0, (int(row["step"]) - 1) * windows // run.total_steps))
-            sums[k] += float(row["return"])
-            counts[k] += 1
+    for row in read_rows(RunDir(run.path).episodes, ("step", "kind", "return")):
+        if row["kind"] != "train" or row.get("kept", "1") != "1":
+            continue
+        k = min(windows - 1, max(0, (int(row["step"]) - 1) * windows // run.total_steps))
+        sums[k] += float(row["return"])
+        counts[k] += 1
     return [s / c if c else None for s, c in zip(sums, counts, strict=True)]
 
 
 def _completed_share(run: RunResult) -> float:
     """Share of the run's training levels with a completion in the final evaluation."""
-    rows = _read_levels_csv(RunDir(run.path).final_evaluation(TRAIN).levels_csv)
+    rows = read_rows(RunDir(run.path).final_evaluation(TRAIN).levels_csv, ("completion_rate",))
     return sum(float(r["completion_rate"]) > 0 for r in rows) / len(rows)
-
-
-def _read_levels_csv(path: Path) -> list[dict[str, str]]:
-    try:
-        with open(path, newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise ResultsError(f"cannot read {path}: {exc}") from exc
-    if not rows or "mean_return" not in rows[0]:
-        raise ResultsError(f"{path}: no per-level results (written by evaluate.py?)")
-    return rows
 
 
 def read_random_play(levels_csv: Path) -> RandomPlay:
     """Random play's mean over levels per set, from an evaluation's ``levels.csv``."""
-    rows = _read_levels_csv(levels_csv)
+    rows = read_rows(levels_csv, ("set", "mean_return"))
     means = {}
     for level_set in (TRAIN, TEST):
         values = [float(r["mean_return"]) for r in rows if r["set"] == level_set]

@@ -113,22 +113,27 @@ def _read_json(path: Path) -> Any:
         raise ResultsError(f"{path} is not valid JSON ({exc}); rewrite or remove it") from None
 
 
-def _read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        absent = [c for c in required if c not in (reader.fieldnames or ())]
-        if absent:
-            raise ResultsError(
-                f"{path} lacks the column(s) {', '.join(absent)}; it is not a file written by "
-                "sonic-rgc (re-run the evaluation or training that writes it)"
-            )
-        return list(reader)
+def read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
+    """The rows of a CSV file the harness wrote; ResultsError if it cannot be read or lacks a
+    ``required`` column."""
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            absent = [c for c in required if c not in (reader.fieldnames or ())]
+            if absent:
+                raise ResultsError(
+                    f"{path} lacks the column(s) {', '.join(absent)}; it is not a file written by "
+                    "sonic-rgc (re-run the evaluation or training that writes it)"
+                )
+            return list(reader)
+    except OSError as exc:
+        raise ResultsError(f"cannot read {path}: {exc}") from exc
 
 
 def _read_split(run_dir: RunDir) -> dict[str, list[tuple[str, str]]]:
     """The run's levels per set, as (game without version, state) keys, in the split's order."""
     levels: dict[str, list[tuple[str, str]]] = {s: [] for s in FINAL_LEVEL_SETS}
-    for row in _read_rows(run_dir.split, ("game", "state", "set")):
+    for row in read_rows(run_dir.split, ("game", "state", "set")):
         if row["set"] in levels:
             levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
     return levels
@@ -142,7 +147,7 @@ def _read_levels(
     if not path.exists():
         return None, str(shown)
     returns: dict[str, float] = {}
-    for row in _read_rows(path, ("level", "mean_return")):
+    for row in read_rows(path, ("level", "mean_return")):
         try:
             returns[row["level"]] = float(row["mean_return"])
         except ValueError:
