@@ -13,7 +13,7 @@ from torch.nn import functional as F
 
 from rainbow.config import RainbowConfig
 from rainbow.errors import RainbowError
-from rainbow.networks import RainbowNetwork
+from rainbow.networks import RainbowNetwork, scale_frames
 from rainbow.projection import categorical_projection
 from rainbow.replay import ReplayBatch, ReplayBuffer
 
@@ -39,9 +39,9 @@ class DeviceBatch:
     """A replay batch's tensors on the agent's device (B transitions)."""
 
     obs: torch.Tensor
-    """[B, C, H, W] uint8 observation stacks."""
+    """[B, C, H, W] observation stacks, float32 scaled to [0, 1] (:func:`scale_frames`)."""
     next_obs: torch.Tensor
-    """[B, C, H, W] uint8 bootstrap stacks, m <= n steps later."""
+    """[B, C, H, W] bootstrap stacks, m <= n steps later, scaled alike."""
     actions: torch.Tensor
     """[B] int64 actions taken."""
     returns: torch.Tensor
@@ -267,9 +267,11 @@ class RainbowAgent:
         return online_next.argmax(dim=1)
 
     def _device_batch(self, batch: ReplayBatch, part: slice = slice(None)) -> DeviceBatch:
+        """The batch's tensors on the device; frames move as uint8 (a quarter of float32's bytes) and
+        are scaled there, once for every network that reads them."""
         return DeviceBatch(
-            obs=self._tensor(batch.obs[part]),
-            next_obs=self._tensor(batch.next_obs[part]),
+            obs=scale_frames(self._tensor(batch.obs[part])),
+            next_obs=scale_frames(self._tensor(batch.next_obs[part])),
             actions=self._to_device(batch.actions[part]),
             returns=self._to_device(batch.returns[part]),
             discounts=self._to_device(batch.discounts[part]),

@@ -4,9 +4,10 @@ Prints, for the contest network at batch 32: updates/s of the full learn step (n
 sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
 without noisy layers and without replay (kept below), the replay's sample + priority-update time and
 its share of the update, the achieved GFLOP/s against large fp32 and bf16 matrix products measured
-in the same run, the performance switches (channels_last, bf16 autocast), torch.compile of the
-networks (``--compile-modes``; ``reduce-overhead`` replays them as CUDA graphs) and the cpu preset's
-rate. ``--device cuda`` runs it all on the GPU, the replay staying on the host as in training.
+in the same run, each performance switch flipped from its default (channels_last on, bf16 autocast
+off), torch.compile of the networks (``--compile-modes``; ``reduce-overhead`` replays them as CUDA
+graphs) and the cpu preset's rate. ``--device cuda`` runs it all on the GPU, the replay staying on
+the host as in training.
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{plain_flops / 1e9:.2f} GFLOP/update, {plain_flops / plain_s / 1e9:.0f} GFLOP/s"
     )
     print(
-        f"full learn step (contest):                   {1 / learn_s:6.1f} updates/s "
+        f"full learn step (contest, defaults):         {1 / learn_s:6.1f} updates/s "
         f"({learn_s * 1e3:.1f} ms), "
         f"{learn_flops / 1e9:.2f} GFLOP/update, {learn_flops / learn_s / 1e9:.0f} GFLOP/s "
         f"({learn_flops / learn_s / 1e9 / fp32_peak:.0%} of fp32 matmul), "
@@ -226,10 +227,11 @@ def main(argv: list[str] | None = None) -> None:
         f"({replay_s / learn_s:.1%} of the update)"
     )
 
+    defaults = contest.channels_last, contest.amp_bf16
     switches = {
-        "channels_last": {"channels_last": True},
-        "bf16 autocast": {"amp_bf16": True},
-        "both": {"channels_last": True, "amp_bf16": True},
+        f"channels_last {'off' if defaults[0] else 'on'}": {"channels_last": not defaults[0]},
+        f"bf16 autocast {'off' if defaults[1] else 'on'}": {"amp_bf16": not defaults[1]},
+        "both": {"channels_last": not defaults[0], "amp_bf16": not defaults[1]},
     }
     variants = [
         filled_agent(contest.replace(**changes), device=device).learn for changes in switches.values()
@@ -237,8 +239,8 @@ def main(argv: list[str] | None = None) -> None:
     timings = interleaved_seconds([agent.learn, *variants], args.iters)
     for name, variant_s in zip(switches, timings[1:], strict=True):
         print(
-            f"  switch {name:<14} {1 / variant_s:6.1f} updates/s ({variant_s * 1e3:.1f} ms), "
-            f"{timings[0] / variant_s:.2f}x the default fp32 learn step timed alongside"
+            f"  switch {name:<17} {1 / variant_s:6.1f} updates/s ({variant_s * 1e3:.1f} ms), "
+            f"{timings[0] / variant_s:.2f}x the default learn step timed alongside"
         )
 
     for mode in compile_modes:

@@ -124,10 +124,13 @@ class RainbowConfig:
     """Added to each loss before the exponent, so that no transition gets priority zero."""
 
     # --- performance ---------------------------------------------------------------------------
-    channels_last: bool = False
-    """Run the convolutions in channels-last memory format."""
+    channels_last: bool = True
+    """Run the convolutions in channels-last memory format (on by default: 1.16-1.20x faster learn
+    steps on this project's CPUs at equal learning, measured in docs/architecture.md, "Speed")."""
     amp_bf16: bool = False
-    """bfloat16 autocast for the forward passes on CPU (AMX) and CUDA; the loss stays in fp32."""
+    """bfloat16 autocast for the forward passes on CPU and CUDA; the loss stays in fp32. Off by
+    default: it pays only where the hardware multiplies bf16 natively (AMX, AVX512-BF16, tensor
+    cores); on a CPU without it the learn step runs at half speed (docs/architecture.md, "Speed")."""
 
     def __post_init__(self) -> None:
         self.validate()

@@ -17,6 +17,16 @@ from torch.nn import functional as F
 from rainbow.config import RainbowConfig
 
 
+def weight_first_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """``x @ weight.T`` for x [B, in], computed as ``(weight @ x.T).T`` (a transposed view, [B, out]).
+
+    The same product with the weight as the left operand: at the learn step's shapes (a batch of 32
+    against a 512 x 3136 weight) it runs 1.3-2.7x faster than ``F.linear`` on two threads, where
+    ``F.linear``'s small-batch product barely uses the second thread (docs/architecture.md, "Speed").
+    """
+    return torch.mm(weight, x.t()).t()
+
+
 class NoisyLinear(nn.Module):
     """Factorised-Gaussian noisy linear layer (Fortunato et al. 2018).
 
@@ -50,10 +60,10 @@ class NoisyLinear(nn.Module):
         self.eps_out.copy_(self._scaled_noise(self.out_features, generator, self.eps_out))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        mean = F.linear(x, self.weight_mu, self.bias_mu)
+        mean = weight_first_linear(x, self.weight_mu) + self.bias_mu
         if not self.training:
             return mean
-        noise = F.linear(x * self.eps_in.to(x.dtype), self.weight_sigma)
+        noise = weight_first_linear(x * self.eps_in.to(x.dtype), self.weight_sigma)
         return mean + (noise + self.bias_sigma) * self.eps_out.to(noise.dtype)
 
 
@@ -70,6 +80,15 @@ def _conv_stack(in_channels: int, widths: tuple[int, int, int]) -> nn.Sequential
     )
 
 
+def scale_frames(frames: torch.Tensor) -> torch.Tensor:
+    """uint8 frames -> float32 in [0, 1], keeping the memory format (one new tensor, scaled in place).
+
+    The learn step scales each batch once and feeds it to every network that reads it (the online and
+    target networks both read the bootstrap frames), instead of converting it once per forward pass.
+    """
+    return frames.float().mul_(1.0 / 255.0)
+
+
 ENCODER_WIDTHS = {"nature": (32, 64, 64), "small": (16, 32, 32)}
 """Channel widths of the three convolutions of each encoder (kernels 8/4/3, strides 4/2/1)."""
 
@@ -77,8 +96,9 @@ ENCODER_WIDTHS = {"nature": (32, 64, 64), "small": (16, 32, 32)}
 class RainbowNetwork(nn.Module):
     """Encoder -> dense hidden layer -> (dueling) head, distributional or scalar.
 
-    ``forward(obs)`` takes uint8 frames [B, C, H, W] (scaled to [0, 1] inside) and returns
-    log-probabilities [B, A, Z] when distributional, else Q-values [B, A].
+    ``forward(obs)`` takes uint8 frames [B, C, H, W] (scaled to [0, 1] inside), or float frames that
+    :func:`scale_frames` already scaled, and returns log-probabilities [B, A, Z] when distributional,
+    else Q-values [B, A].
     """
 
     def __init__(self, config: RainbowConfig, num_actions: int, obs_shape: tuple[int, int, int]) -> None:
@@ -106,11 +126,11 @@ class RainbowNetwork(nn.Module):
                 module.reset_noise(generator)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs.float() / 255.0
+        x = obs if obs.is_floating_point() else scale_frames(obs)
         h = F.relu(self.hidden(self.encoder(x)))
-        adv = self.advantage(h).view(-1, self.num_actions, self.num_atoms)
+        adv = self.advantage(h).reshape(-1, self.num_actions, self.num_atoms)
         if self.value is not None:
-            value = self.value(h).view(-1, 1, self.num_atoms)
+            value = self.value(h).reshape(-1, 1, self.num_atoms)
             out = value + adv - adv.mean(dim=1, keepdim=True)
         else:
             out = adv

@@ -216,6 +216,18 @@ def test_bf16_autocast_switch_stays_close_to_fp32():
     assert not RainbowConfig().amp_bf16, "the default must stay fp32"
 
 
+def test_channels_last_default_learns_as_the_contiguous_layout():
+    assert RainbowConfig().channels_last, "channels_last is the default (docs/architecture.md, Speed)"
+    channels_last = filled_agent(SMALL)
+    contiguous = filled_agent(SMALL.replace(channels_last=False))
+    for _ in range(3):
+        batch = channels_last.replay.sample(16)
+        metrics, reference = channels_last.learn(batch), contiguous.learn(batch)
+        assert metrics["loss"] == pytest.approx(reference["loss"], rel=1e-4)
+    for name, tensor in channels_last.online.state_dict().items():
+        torch.testing.assert_close(tensor, contiguous.online.state_dict()[name], rtol=1e-4, atol=1e-5)
+
+
 def test_random_warmup_acts_uniformly_until_learning_starts() -> None:
     config = SMALL.replace(
         noisy=False, epsilon_start=0.0, epsilon_final=0.0, learning_starts_transitions=50, random_warmup=True

@@ -7,6 +7,7 @@ import torch
 from torch.nn import functional as F
 
 from rainbow import NoisyLinear, RainbowConfig, RainbowNetwork
+from rainbow.networks import scale_frames, weight_first_linear
 
 
 def test_noisy_linear_eval_uses_mean_weights_only():
@@ -35,6 +36,29 @@ def test_noisy_linear_train_applies_factorised_noise_until_resampled():
     torch.testing.assert_close(layer(x), out)
     layer.reset_noise(gen)
     assert not torch.allclose(layer(x), out)
+
+
+def test_the_weight_first_product_is_the_linear_product_and_its_gradients():
+    torch.manual_seed(0)
+    x = torch.randn(32, 50, requires_grad=True)
+    weight = torch.randn(20, 50, requires_grad=True)
+    out = weight_first_linear(x, weight)
+    torch.testing.assert_close(out, F.linear(x, weight))
+    grads = torch.autograd.grad(out.square().sum(), (x, weight))
+    expected = torch.autograd.grad(F.linear(x, weight).square().sum(), (x, weight))
+    for grad, reference in zip(grads, expected, strict=True):
+        torch.testing.assert_close(grad, reference)
+
+
+def test_scaled_frames_give_the_same_output_as_raw_frames():
+    net = RainbowNetwork(RainbowConfig(encoder="small", hidden_size=32), 5, (4, 84, 84))
+    frames = torch.randint(0, 256, (3, 4, 84, 84), dtype=torch.uint8)
+    scaled = scale_frames(frames)
+    assert scaled.dtype == torch.float32 and float(scaled.max()) <= 1.0
+    torch.testing.assert_close(scaled, frames.float() / 255.0)
+    torch.testing.assert_close(net(scaled), net(frames))
+    channels_last = frames.contiguous(memory_format=torch.channels_last)
+    assert scale_frames(channels_last).is_contiguous(memory_format=torch.channels_last)
 
 
 def test_noise_is_reproducible_from_the_generator():

@@ -115,14 +115,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--num-envs", type=int, nargs="+", default=[2], help="worker counts, each in turn")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = half the cores)")
     parser.add_argument("--device", default="auto", help="cpu, cuda or auto (CUDA when present)")
-    parser.add_argument("--amp-bf16", action="store_true", help="bf16 autocast (RainbowConfig.amp_bf16)")
-    parser.add_argument("--channels-last", action="store_true", help="RainbowConfig.channels_last")
+    parser.add_argument("--amp-bf16", action=argparse.BooleanOptionalAction, default=None,
+                        help="bf16 autocast on or off (RainbowConfig.amp_bf16; default: the preset's)")
+    parser.add_argument("--channels-last", action=argparse.BooleanOptionalAction, default=None,
+                        help="channels-last convolutions on or off (RainbowConfig.channels_last; "
+                        "default: the preset's)")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(learner_threads(args.threads))
     device = resolve_device(args.device)
     where = torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
-    overrides = {"amp_bf16": args.amp_bf16, "channels_last": args.channels_last}
-    switches = ", ".join(name for name, on in overrides.items() if on) or "fp32, contiguous"
+    flags = {"amp_bf16": args.amp_bf16, "channels_last": args.channels_last}
+    overrides = {name: on for name, on in flags.items() if on is not None}
+    switches = ", ".join(f"{name}={on}" for name, on in overrides.items()) or "the presets' defaults"
     print(f"torch {torch.__version__} on {where} ({switches}), {torch.get_num_threads()} threads")
     for preset in args.presets:
         timed = (
