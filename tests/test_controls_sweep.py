@@ -11,8 +11,12 @@ import sys
 from pathlib import Path
 
 import pytest
+import tyro
 
-from sonic_rgc.controls.sweep import ControlsSweepConfig, plan, run_sweep
+from sonic_rgc.cli.controls import TrainCommand
+from sonic_rgc.controls import settings
+from sonic_rgc.controls.ddpg import DDPGConfig
+from sonic_rgc.controls.sweep import ControlsSweepConfig, ddpg_flags, plan, run_sweep
 from sonic_rgc.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -84,9 +88,24 @@ def test_a_store_of_another_budget_is_refused(tmp_path: Path) -> None:
         draw=False,
     )
     run_sweep(config, log=lambda _: None)
+    trained = json.loads((store / "runs" / "ball" / "joint" / "seed00" / "config.json").read_text())
+    changes = settings.DDPG_CHANGES["ball"]
+    assert {name: trained["ddpg"][name] for name in changes} == changes  # reached the trained agent
     other = ControlsSweepConfig(task="ball", methods=("joint",), agents=1, train_steps=300, store=store)
     with pytest.raises(ConfigError, match="another config"):
         plan(other)
+
+
+def test_each_task_trains_with_its_ddpg_changes_passed_to_the_train_command(tmp_path: Path) -> None:
+    for task in settings.TASKS:
+        sweep = ControlsSweepConfig(task=task, methods=("joint", "rgc"), agents=1, store=tmp_path / task)
+        for job in plan(sweep):
+            assert job.config.ddpg == DDPGConfig(**settings.DDPG_CHANGES[task])
+    assert settings.DDPG_CHANGES["ball"] and not settings.DDPG_CHANGES["pendulum"]
+    changed = DDPGConfig(tau=0.01, hidden=(8, 4), critic_weight_decay=0.0, flush_denormal=False)
+    parsed = tyro.cli(TrainCommand, args=["--run-dir", str(tmp_path), *ddpg_flags(changed)])
+    assert parsed.config.ddpg == changed
+    assert ddpg_flags(DDPGConfig()) == []
 
 
 def test_cli_errors_are_one_line(tmp_path: Path) -> None:

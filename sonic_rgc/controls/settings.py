@@ -177,11 +177,27 @@ cart and pole masses, the ball's lowest mass). Why these and not a new grid sear
 single-setting agents costs one agent set per setting (25 for the cart-pole), more than the whole
 budget of the track; the paper's winners are trained instead, and the figures label them so."""
 
-TRAIN_STEPS: dict[str, int] = {"pendulum": 40_000, "cartpole": 40_000, "ball": 40_000}
+TRAIN_STEPS: dict[str, int] = {"pendulum": 40_000, "cartpole": 40_000, "ball": 20_000}
 """Training budget per agent, in agent steps (one DDPG update per step once learning starts). Why:
 at about 250 steps/s per core (an update per step dominates) an agent costs about 160 s, and 15
 agents x 4 methods x 3 tasks fit the track's 4 hours on 2 cores. On the pendulum, a Joint agent's
-success over the 12 test masses rose from 0 at 5k steps to 0.58-0.75 at 35k-40k (one seed, seed 0)."""
+success over the 12 test masses rose from 0 at 5k steps to 0.58-0.75 at 35k-40k (one seed, seed 0).
+The ball, under its ``DDPG_CHANGES``, learns within 20k: a Joint probe (seed 0) reached a mean final
+distance of 0.12 m at 7.6k steps and 0.06-0.07 m at 19k-23k."""
+
+DDPG_CHANGES: dict[str, dict[str, float]] = {
+    "pendulum": {},
+    "cartpole": {},
+    "ball": {"tau": 0.01, "actor_lr": 1e-3, "critic_weight_decay": 0.0},
+}
+"""Each task's departures from Lillicrap et al.'s DDPG hyperparameters (``DDPGConfig``'s defaults),
+the same for every method of the task. The pendulum and the cart-pole keep the original's. Why the
+ball departs: with the original's, a Joint probe (seed 0) left the ball 2.1-2.4 m from its goal from
+5k to 30k steps. Doing nothing leaves it 1.21 m away on average. Learning began only at 35k-40k steps
+(1.91 m, then 0.81 m). The hyperparameters of later DDPG implementations (tau 0.01, actor learning
+rate 1e-3, no critic weight decay) took the same probe to 0.12 m by 7.6k steps. Running the original's
+to convergence would need several times the track's budget. Only Joint probes chose this; no other
+method was run before it was fixed."""
 
 LEARNING_STARTS_TRANSITIONS = 1_000
 """Updates start once the replay holds this many transitions, for every method (the equal-learning

@@ -13,6 +13,7 @@ figure is drawn into the store (:mod:`sonic_rgc.controls.figures`).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -27,6 +28,7 @@ import tyro
 
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.config import METHODS, ControlsConfig, Task
+from sonic_rgc.controls.ddpg import DDPGConfig
 from sonic_rgc.errors import (
     ConfigError,
     SonicRgcError,
@@ -104,7 +106,8 @@ def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
     jobs = []
     for seed in range(sweep.first_seed, sweep.first_seed + sweep.agents):
         for method in sweep.methods:
-            config = ControlsConfig(task=sweep.task, method=method, seed=seed, train_steps=sweep.train_steps)
+            config = ControlsConfig(task=sweep.task, method=method, seed=seed, train_steps=sweep.train_steps,
+                                    ddpg=DDPGConfig(**settings.DDPG_CHANGES[sweep.task]))  # fmt: skip
             job = AgentJob(config, run_folder(sweep.work_dir, config), run_folder(sweep.store, config))
             stored = ControlsRunDir(job.stored).config
             if stored.is_file() and json.loads(stored.read_text()) != config.to_dict():
@@ -128,6 +131,21 @@ def store_run(job: AgentJob) -> None:
         atomic_write_text(job.stored / name, (job.work / name).read_text())
 
 
+def ddpg_flags(ddpg: DDPGConfig) -> list[str]:
+    """The ``train`` command's flags that set every DDPG field differing from the defaults."""
+    flags = []
+    for option in dataclasses.fields(DDPGConfig):
+        value = getattr(ddpg, option.name)
+        name = option.name.replace("_", "-")
+        if value == option.default:
+            continue
+        if isinstance(value, bool):
+            flags.append(f"--ddpg.{name}" if value else f"--ddpg.no-{name}")
+        else:
+            flags += [f"--ddpg.{name}", *map(str, value if isinstance(value, tuple) else (value,))]
+    return flags
+
+
 def execute(job: AgentJob) -> RunResult:
     """Train (or resume) and test one agent in a subprocess, then store it."""
     started = time.perf_counter()
@@ -135,7 +153,7 @@ def execute(job: AgentJob) -> RunResult:
     cfg = job.config
     command = [sys.executable, "-m", "sonic_rgc.cli.controls", "train", "--run-dir", str(job.work),
                "--task", cfg.task, "--method", cfg.method, "--seed", str(cfg.seed),
-               "--train-steps", str(cfg.budget_steps)]  # fmt: skip
+               "--train-steps", str(cfg.budget_steps), *ddpg_flags(cfg.ddpg)]  # fmt: skip
     log_path = job.work / "train.log"
     with open(log_path, "a") as log:
         code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(1))
