@@ -343,6 +343,25 @@ def test_differences_against_joint_and_oracle_with_intervals_and_updates_stated(
     assert "Joint 39,001, RgC 39,001, Oracle 39,001" in text
 
 
+def test_errors_are_compared_with_the_oracle_as_ratios_with_intervals(tmp_path: Path) -> None:
+    """The ball's claim ("RgC's error within 2x the oracle's"): the ratio of the mean errors, with a
+    bootstrap interval over agents; against Joint the errors are still differences."""
+    store = tmp_path / "store"
+    for seed, (joint, rgc, oracle) in enumerate([(0.30, 0.10, 0.05), (0.40, 0.12, 0.06), (0.35, 0.08, 0.04)]):
+        for method, error in (("joint", joint), ("rgc", rgc), ("oracle", oracle)):
+            write_agent(store, "ball", method, seed, error)
+    found = {(d.method, d.baseline): d for d in differences(load_scores(store, "ball"), seed=0)}
+    rgc = found[("rgc", "oracle")]
+    assert rgc.ratio and rgc.difference == pytest.approx(0.10 / 0.05)
+    assert 1 < rgc.ci_low <= rgc.difference <= rgc.ci_high < 3
+    assert found[("joint", "oracle")].difference == pytest.approx(0.35 / 0.05)
+    assert not found[("rgc", "joint")].ratio
+    assert found[("rgc", "joint")].difference == pytest.approx(0.10 - 0.35)
+    text = draw(store, "ball", tmp_path / "out")[3].read_text()
+    assert f"- RgC / Oracle: x{rgc.difference:.2f} [x{rgc.ci_low:.2f}, x{rgc.ci_high:.2f}]" in text
+    assert "- RgC - Joint: -0.250" in text
+
+
 def test_redrawing_the_same_store_writes_the_same_bytes(tmp_path: Path) -> None:
     """A committed figure redrawn from unchanged results shows no change in git (no PDF date)."""
     store = tmp_path / "store"

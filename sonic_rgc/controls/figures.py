@@ -324,40 +324,58 @@ def summarise(scores: TaskScores, *, seed: int = 0, reps: int = REPS) -> list[Su
 
 @dataclass(frozen=True)
 class Difference:
-    """The difference of two methods' overall scores (``method`` minus ``baseline``) over agents."""
+    """A comparison of two methods' overall scores over agents: ``method`` minus ``baseline``, or, for
+    errors against the oracle, ``method`` over ``baseline`` (the paper's "within 2x the oracle")."""
 
     method: str
     baseline: str
     difference: float
+    """The difference of the means, or their ratio when ``ratio``."""
     ci_low: float
     ci_high: float
     """95% percentile bootstrap CI, resampling each method's agents independently."""
+    ratio: bool = False
+    """Whether ``difference`` is the ratio of the means rather than their difference."""
+
+
+def _mean_difference(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    return a.mean(axis=axis) - b.mean(axis=axis)
+
+
+def _mean_ratio(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    return a.mean(axis=axis) / b.mean(axis=axis)
 
 
 def differences(scores: TaskScores, *, seed: int = 0, reps: int = REPS) -> list[Difference]:
     """Every method against Joint and against the oracle (where present): what the paper's claims
-    compare ("EPOpt beats Joint", "RgC within 1% of the oracle"), with intervals over agents."""
+    compare ("EPOpt beats Joint", "RgC within 1% of the oracle"), with intervals over agents. Errors
+    (the ball) are compared with the oracle as ratios ("RgC's error within 2x the oracle's")."""
     overall = {m: matrix.mean(axis=1) for m, matrix in scores.scores.items()}
+    as_ratio = scores.metric == "error"
     result = []
     for baseline in ("joint", "oracle"):
         if baseline not in overall:
             continue
+        ratio = as_ratio and baseline == "oracle"
+        statistic = _mean_ratio if ratio else _mean_difference
         for method, values in overall.items():
             if method == baseline:
                 continue
             base = overall[baseline]
-            point = float(values.mean() - base.mean())
+            if ratio and base.mean() <= 0:
+                continue
+            point = float(statistic(values, base))
             low = high = point
             if len(values) > 1 and len(base) > 1 and (np.ptp(values) > 0 or np.ptp(base) > 0):
                 ci = stats.bootstrap(
                     (values, base),
-                    lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
+                    statistic,
                     n_resamples=reps,
                     method="percentile",
                     rng=derived_rng(seed, "controls-difference", scores.task, method, baseline),
                 ).confidence_interval
                 low, high = float(ci.low), float(ci.high)
-            result.append(Difference(method, baseline, point, low, high))
+            result.append(Difference(method, baseline, point, low, high, ratio))
     return result
 
 
@@ -443,20 +461,19 @@ def markdown_text(scores: TaskScores, rows: Sequence[SummaryRow]) -> str:
             f"{label(m)} {min(u):,}" + (f"-{max(u):,}" if max(u) != min(u) else "") for m, u in made.items()
         ]
         lines += ["", f"DDPG updates per agent (the same learning for every method): {', '.join(spans)}."]
-    found = differences(scores) if metric == "success" else []
-    if found:
-        lines += ["", "Overall differences in success rate (95% CI; each method's agents resampled):", ""]
-        for d in found:
+    found = differences(scores)
+    unit = "success rate" if metric == "success" else "final distance (m)"
+    if any(not d.ratio for d in found):
+        lines += ["", f"Overall differences in {unit} (95% CI; each method's agents resampled):", ""]
+        for d in (d for d in found if not d.ratio):
             interval = f"[{d.ci_low:+.3f}, {d.ci_high:+.3f}]"
             lines.append(f"- {label(d.method)} - {label(d.baseline)}: {d.difference:+.3f} {interval}")
-    if "oracle" in scores.scores and len(methods) > 1 and not found:
-        oracle = by_key[("oracle", None)].mean
-        if metric == "success":
-            against = [f"{label(m)} {by_key[(m, None)].mean - oracle:+.3f}" for m in methods if m != "oracle"]
-            lines += ["", f"Overall against Oracle (difference in success rate): {', '.join(against)}."]
-        elif oracle > 0:
-            against = [f"{label(m)} x{by_key[(m, None)].mean / oracle:.2f}" for m in methods if m != "oracle"]
-            lines += ["", f"Overall error relative to Oracle's (ratio): {', '.join(against)}."]
+    if any(d.ratio for d in found):
+        lines += ["", "Overall error relative to Oracle's (ratio of the means, 95% CI; agents resampled):"]
+        lines.append("")
+        for d in (d for d in found if d.ratio):
+            lines.append(f"- {label(d.method)} / {label(d.baseline)}: x{d.difference:.2f} "
+                         f"[x{d.ci_low:.2f}, x{d.ci_high:.2f}]")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
