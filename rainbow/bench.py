@@ -227,11 +227,11 @@ def main(argv: list[str] | None = None) -> None:
         f"({replay_s / learn_s:.1%} of the update)"
     )
 
-    defaults = contest.channels_last, contest.amp_bf16
+    channels_last, bf16 = contest.channels_last, contest.amp_bf16
     switches = {
-        f"channels_last {'off' if defaults[0] else 'on'}": {"channels_last": not defaults[0]},
-        f"bf16 autocast {'off' if defaults[1] else 'on'}": {"amp_bf16": not defaults[1]},
-        "both": {"channels_last": not defaults[0], "amp_bf16": not defaults[1]},
+        f"channels_last {'off' if channels_last else 'on'}": {"channels_last": not channels_last},
+        f"bf16 autocast {'off' if bf16 else 'on'}": {"amp_bf16": not bf16},
+        "both": {"channels_last": not channels_last, "amp_bf16": not bf16},
     }
     variants = [
         filled_agent(contest.replace(**changes), device=device).learn for changes in switches.values()

@@ -125,7 +125,7 @@ class RainbowConfig:
 
     # --- performance ---------------------------------------------------------------------------
     channels_last: bool = True
-    """Run the convolutions in channels-last memory format (on by default: 1.16-1.20x faster learn
+    """Run the convolutions in channels-last memory format (on by default: 1.14-1.20x faster learn
     steps on this project's CPUs at equal learning, measured in docs/architecture.md, "Speed")."""
     amp_bf16: bool = False
     """bfloat16 autocast for the forward passes on CPU and CUDA; the loss stays in fp32. Off by

@@ -40,6 +40,7 @@ from sonic_rgc.fsutil import DirLock, atomic_write_text, ensure_dir
 from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.sweep.local import launch_local
 from sonic_rgc.sweep.runner import RunResult, subprocess_env
+from sonic_rgc.sweep.spec import option_flags
 
 CORE_METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "oracle")
 """The paper's methods for every task (PLR and TSCL are available but cost another half of the budget)."""
@@ -133,17 +134,9 @@ def store_run(job: AgentJob) -> None:
 
 def ddpg_flags(ddpg: DDPGConfig) -> list[str]:
     """The ``train`` command's flags that set every DDPG field differing from the defaults."""
-    flags = []
-    for option in dataclasses.fields(DDPGConfig):
-        value = getattr(ddpg, option.name)
-        name = option.name.replace("_", "-")
-        if value == option.default:
-            continue
-        if isinstance(value, bool):
-            flags.append(f"--ddpg.{name}" if value else f"--ddpg.no-{name}")
-        else:
-            flags += [f"--ddpg.{name}", *map(str, value if isinstance(value, tuple) else (value,))]
-    return flags
+    fields = dataclasses.fields(DDPGConfig)
+    changed = {f.name: getattr(ddpg, f.name) for f in fields if getattr(ddpg, f.name) != f.default}
+    return option_flags("ddpg", changed)
 
 
 def execute(job: AgentJob) -> RunResult:

@@ -125,14 +125,20 @@ class CurriculumSpec:
 
     def train_args(self) -> list[str]:
         """``--curriculum NAME --NAME.key VALUE ...`` for train.py."""
-        args = ["--curriculum", self.name]
-        for key, value in self.options.items():
-            flag = f"{self.name}.{key.replace('_', '-')}"
-            if isinstance(value, bool):
-                args.append(f"--{flag}" if value else f"--{self.name}.no-{key.replace('_', '-')}")
-            else:
-                args += [f"--{flag}", str(value)]
-        return args
+        return ["--curriculum", self.name, *option_flags(self.name, self.options)]
+
+
+def option_flags(prefix: str, options: dict[str, Any]) -> list[str]:
+    """tyro's flags for a nested options dataclass's fields: ``--PREFIX.key VALUE`` (a tuple gives its
+    values in turn), and ``--PREFIX.key`` / ``--PREFIX.no-key`` for booleans."""
+    args: list[str] = []
+    for key, value in options.items():
+        name = key.replace("_", "-")
+        if isinstance(value, bool):
+            args.append(f"--{prefix}.{name}" if value else f"--{prefix}.no-{name}")
+        else:
+            args += [f"--{prefix}.{name}", *map(str, value if isinstance(value, tuple) else (value,))]
+    return args
 
 
 def _coerce(name: str, key: str, text: str, hint: Any) -> Any:
