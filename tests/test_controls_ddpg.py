@@ -73,6 +73,28 @@ def test_update_equals_a_plain_eager_ddpg_update() -> None:
     assert moved > 1e-4  # the updates changed the critic, so the comparison compared something
 
 
+@pytest.mark.parametrize("penalty", [0.0, 0.1])
+def test_preactivation_penalty_pulls_the_actor_to_zero_where_q_ignores_the_action(penalty: float) -> None:
+    """With the critic's output weights zero and frozen, Q is the same for every action, so the actor's
+    only gradient is the penalty's: none without it (the actor stays put), towards ``z = 0`` with it."""
+    config = DDPGConfig(hidden=(32, 16), actor_lr=1e-2, actor_preactivation_penalty=penalty)
+    agent = filled_agent(config, size=500)
+    with torch.no_grad():
+        agent.critic.out.weight.zero_()
+        agent.actor.out.bias.fill_(2.0)  # start near saturation: tanh(2) = 0.96
+    for group in agent.critic_optimizer.param_groups:
+        group["lr"] = 0.0  # the critic stays as set
+    obs = torch.from_numpy(agent.replay.rows[:200, : agent.obs_dim])
+    before = agent.actor.preactivation(obs).detach()
+    for _ in range(100):
+        assert np.isfinite(agent.update()["actor_loss"])
+    after = agent.actor.preactivation(obs).detach()
+    if penalty:
+        assert after.abs().mean() < 0.5 * before.abs().mean()
+    else:
+        torch.testing.assert_close(after, before)
+
+
 def _transitions(agent: DDPGAgent, n: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     for _ in range(n):
@@ -148,6 +170,7 @@ def test_config_errors_name_the_field_and_update_needs_a_batch() -> None:
         ("batch_size", 0),
         ("actor_lr", -1.0),
         ("hidden", (400,)),
+        ("actor_preactivation_penalty", -0.1),
     ):
         with pytest.raises(ConfigError, match=field):
             DDPGConfig(**{field: value})

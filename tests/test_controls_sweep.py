@@ -96,6 +96,22 @@ def test_a_store_of_another_budget_is_refused(tmp_path: Path) -> None:
         plan(other)
 
 
+def test_an_agent_stored_before_a_config_field_existed_is_still_the_same_config(tmp_path: Path) -> None:
+    """A config.json without a field added since (the field at its default, the old behaviour) is read
+    back at the default, so the committed store's agents are not mistaken for another config's."""
+    sweep = ControlsSweepConfig(task="pendulum", methods=("joint",), agents=1, store=tmp_path)
+    (job,) = plan(sweep)
+    old = job.config.to_dict()
+    del old["ddpg"]["actor_preactivation_penalty"]
+    job.stored.mkdir(parents=True)
+    (job.stored / "config.json").write_text(json.dumps(old))
+    assert plan(sweep)[0].config == job.config
+    old["ddpg"]["actor_preactivation_penalty"] = 0.5  # a value other than the default is another config
+    (job.stored / "config.json").write_text(json.dumps(old))
+    with pytest.raises(ConfigError, match="another config"):
+        plan(sweep)
+
+
 def test_each_task_trains_with_its_ddpg_changes_passed_to_the_train_command(tmp_path: Path) -> None:
     for task in settings.TASKS:
         sweep = ControlsSweepConfig(task=task, methods=("joint", "rgc"), agents=1, store=tmp_path / task)

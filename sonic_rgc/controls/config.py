@@ -58,7 +58,8 @@ class ControlsConfig:
     """TSCL's options (the defaults of the curricula package)."""
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
     """DDPG's hyperparameters (Lillicrap et al.'s defaults). The figures' sweeps apply their task's
-    ``settings.DDPG_CHANGES`` (the ball's departures) and pass them to each agent's ``train``."""
+    ``settings.DDPG_CHANGES`` (the cart-pole's and the ball's departures) and pass them to each
+    agent's ``train``."""
 
     def __post_init__(self) -> None:
         check_choice("task", self.task, settings.TASKS)

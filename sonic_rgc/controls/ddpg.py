@@ -80,6 +80,14 @@ class DDPGConfig:
     """The actor's and critic's last layers are initialised uniformly in [-3e-3, 3e-3] (weights and
     biases; the original's), so initial actions and Q values are near 0; the other layers uniformly in
     ``[-1/sqrt(fan_in), 1/sqrt(fan_in)]`` (the original's)."""
+    actor_preactivation_penalty: float = 0.0
+    """Weight ``c`` of an L2 penalty on the actor's output before its tanh, ``z``: the actor minimises
+    ``-mean Q(s, tanh z) + c mean(z^2)``. 0, the original's, has none. Why it exists: where the reward
+    does not depend on the action (the cart-pole's +1 per step), the young critic's action gradient is
+    noise of one sign over most states; Adam scales it to full-size steps, and the actor's output
+    saturates at +-1 everywhere within about 2,000 updates (``|z|`` near 10 on the cart-pole), where
+    tanh's gradient vanishes and the actor cannot come back when the critic learns. The penalty keeps
+    ``z`` of order one (``tanh(2) = 0.96``: full force stays in reach)."""
     flush_denormal: bool = True
     """Have the CPU flush subnormal floats to zero (``torch.set_flush_denormal``, process-wide; set when
     the agent is built). Why: a ReLU unit that is dead on a batch gets an exact zero gradient, and Adam's
@@ -104,6 +112,8 @@ class DDPGConfig:
         check_number("ou_sigma", self.ou_sigma, minimum=0.0, inclusive=True)
         check_number("ou_dt", self.ou_dt, minimum=0.0, inclusive=False)
         check_number("final_init", self.final_init, minimum=0.0, inclusive=False)
+        check_number("actor_preactivation_penalty", self.actor_preactivation_penalty, minimum=0.0,
+                     inclusive=True)  # fmt: skip
 
     def replace(self, **changes: Any) -> DDPGConfig:
         """A copy with ``changes`` applied (and checked)."""
@@ -130,8 +140,12 @@ class Actor(nn.Module):
         _init_linear(self.fc2, None, generator)
         _init_linear(self.out, config.final_init, generator)
 
+    def preactivation(self, obs: torch.Tensor) -> torch.Tensor:
+        """The output before the tanh (what ``DDPGConfig.actor_preactivation_penalty`` penalises)."""
+        return self.out(F.relu(self.fc2(F.relu(self.fc1(obs)))))
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.out(F.relu(self.fc2(F.relu(self.fc1(obs))))))
+        return torch.tanh(self.preactivation(obs))
 
 
 class Critic(nn.Module):
@@ -287,8 +301,8 @@ class DDPGAgent:
     def update(self) -> dict[str, float]:
         """One DDPG update on a uniform minibatch: critic step, actor step, soft target updates.
 
-        Returns the critic's loss and the actor's (``-mean Q``) as floats. The replay must hold at
-        least one batch: when a loop starts learning is the loop's choice.
+        Returns the critic's loss and the actor's (``-mean Q``, without the pre-tanh penalty) as floats.
+        The replay must hold at least one batch: when a loop starts learning is the loop's choice.
         """
         cfg = self.config
         if self.replay.size < cfg.batch_size:
@@ -305,8 +319,12 @@ class DDPGAgent:
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optimizer.step()
-        actor_loss = -self.critic(obs, self.actor(obs)).mean()
-        grads = torch.autograd.grad(actor_loss, self._actor_params)
+        preactivation = self.actor.preactivation(obs)
+        actor_loss = -self.critic(obs, torch.tanh(preactivation)).mean()
+        objective = actor_loss
+        if cfg.actor_preactivation_penalty:
+            objective = actor_loss + cfg.actor_preactivation_penalty * preactivation.square().mean()
+        grads = torch.autograd.grad(objective, self._actor_params)
         for p, g in zip(self._actor_params, grads, strict=True):
             p.grad = g
         self.actor_optimizer.step()

@@ -187,17 +187,32 @@ distance of 0.12 m at 7.6k steps and 0.06-0.07 m at 19k-23k."""
 
 DDPG_CHANGES: dict[str, dict[str, float]] = {
     "pendulum": {},
-    "cartpole": {},
+    "cartpole": {"tau": 0.01, "actor_lr": 1e-3, "actor_preactivation_penalty": 0.1},
     "ball": {"tau": 0.01, "actor_lr": 1e-3, "critic_weight_decay": 0.0},
 }
 """Each task's departures from Lillicrap et al.'s DDPG hyperparameters (``DDPGConfig``'s defaults),
-the same for every method of the task. The pendulum and the cart-pole keep the original's. Why the
-ball departs: with the original's, a Joint probe (seed 0) left the ball 2.1-2.4 m from its goal from
-5k to 30k steps. Doing nothing leaves it 1.21 m away on average. Learning began only at 35k-40k steps
-(1.91 m, then 0.81 m). The hyperparameters of later DDPG implementations (tau 0.01, actor learning
-rate 1e-3, no critic weight decay) took the same probe to 0.12 m by 7.6k steps. Running the original's
-to convergence would need several times the track's budget. Only Joint probes chose this; no other
-method was run before it was fixed."""
+the same for every method of the task. The pendulum keeps the original's. Only Joint probes chose the
+others; no other method ran on a task before its changes were fixed.
+
+Why the ball departs: with the original's, a Joint probe (seed 0) left the ball 2.1-2.4 m from its
+goal from 5k to 30k steps. Doing nothing leaves it 1.21 m away on average. Learning began only at
+35k-40k steps (1.91 m, then 0.81 m). The hyperparameters of later DDPG implementations (tau 0.01,
+actor learning rate 1e-3, no critic weight decay) took the same probe to 0.12 m by 7.6k steps.
+Running the original's to convergence would need several times the track's budget.
+
+Why the cart-pole departs: with the original's, the actor's output saturated at +-1 in every state
+within 2k-5k steps (mean ``|z|`` before the tanh 7-10) and never came back: the greedy policy held
+the pole 11-12 steps from 5k to 35k steps (Joint, seed 0). The reward (+1 per step) does not depend
+on the action, so the young critic's action gradient is noise, which Adam turns into full-size steps
+(``DDPGConfig.actor_preactivation_penalty``). A pre-tanh penalty of 0.1 alone kept ``|z|`` under 1.5
+and the policy held the pole 153 steps on average at 30k (seed 0), learning, but slowly (Q 21 of
+a possible 100). Adding the ball's three changes learned faster but unstably: successes of 1.00 at
+20k-40k came and went (seeds 0-2 at 40k: 1.00, 0, 0) while the critic's mean Q rose to 160-190, above
+the 100 that +1 per step at gamma 0.99 allows, and the failures were the cart leaving the track with
+the pole up. Keeping the original's critic weight decay instead (tau 0.01, actor learning rate 1e-3,
+the penalty) did better at 40k (seeds 0-2: 0, 0.96, 0.90; at 30k: 0.06, 0.92, 0.64), its Q still
+rising to 110-155, so the cart-pole takes that. Success was measured on 2 episodes per test setting,
+the whole 5 x 5 grid, greedy."""
 
 LEARNING_STARTS_TRANSITIONS = 1_000
 """Updates start once the replay holds this many transitions, for every method (the equal-learning

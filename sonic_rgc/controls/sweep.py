@@ -111,7 +111,11 @@ def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
                                     ddpg=DDPGConfig(**settings.DDPG_CHANGES[sweep.task]))  # fmt: skip
             job = AgentJob(config, run_folder(sweep.work_dir, config), run_folder(sweep.store, config))
             stored = ControlsRunDir(job.stored).config
-            if stored.is_file() and json.loads(stored.read_text()) != config.to_dict():
+            # Read back through the config class, so a field added since (at its default, which keeps
+            # the old behaviour) does not make an agent stored before it look like another config's.
+            if stored.is_file() and ControlsConfig.from_dict(json.loads(stored.read_text())).to_dict() != (
+                config.to_dict()
+            ):
                 raise ConfigError(
                     f"the store {sweep.store} already holds {job.name} trained with another config "
                     f"({stored}); give another --store, or the options it was trained with"
