@@ -370,3 +370,17 @@ def test_redrawing_the_same_store_writes_the_same_bytes(tmp_path: Path) -> None:
     first = [p.read_bytes() for p in draw(store, "ball", tmp_path / "a")]
     second = [p.read_bytes() for p in draw(store, "ball", tmp_path / "b")]
     assert first == second
+
+
+def test_success_tables_name_each_methods_worst_setting_and_the_settings_at_half(tmp_path: Path) -> None:
+    """The cart-pole's claim ("RgC above 50% on every setting, which neither baseline does") is read off
+    each method's worst cell and its count of cells at 0.5 or more."""
+    store = tmp_path / "store"
+    cells = grid("cartpole")
+    joint = {s: 1.0 for s in cells} | {cells[-1]: 0.0, cells[3]: 1 / 3}
+    for seed in range(2):
+        write_agent(store, "cartpole", "joint", seed, joint)
+        write_agent(store, "cartpole", "rgc", seed, 2 / 3)
+    text = draw(store, "cartpole", tmp_path / "out")[3].read_text()
+    assert "- Joint: 0.00 at cart_mass 2.5, pole_mass 0.9; at least 0.5 on 23 of 25 settings" in text
+    assert "- RgC: 0.67 at cart_mass 0.5, pole_mass 0.1; at least 0.5 on 25 of 25 settings" in text

@@ -461,6 +461,16 @@ def markdown_text(scores: TaskScores, rows: Sequence[SummaryRow]) -> str:
             f"{label(m)} {min(u):,}" + (f"-{max(u):,}" if max(u) != min(u) else "") for m, u in made.items()
         ]
         lines += ["", f"DDPG updates per agent (the same learning for every method): {', '.join(spans)}."]
+    if metric == "success" and len(scores.settings) > 1:
+        lines += ["", "Each method's worst setting (its lowest mean over agents) and the settings where "
+                  "its mean success is at least 0.5:", ""]  # fmt: skip
+        for method, mrows in _by_method(rows).items():
+            worst = min(mrows, key=lambda r: r.mean)
+            assert worst.setting is not None
+            where = ", ".join(f"{n} {v:g}" for n, v in zip(scores.variables, worst.setting, strict=True))
+            half = sum(r.mean >= 0.5 for r in mrows)
+            lines.append(f"- {label(method)}: {worst.mean:.2f} at {where}; at least 0.5 on {half} of "
+                         f"{len(mrows)} settings")  # fmt: skip
     found = differences(scores)
     unit = "success rate" if metric == "success" else "final distance (m)"
     if any(not d.ratio for d in found):
