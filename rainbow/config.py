@@ -237,7 +237,24 @@ CPU_SHORT = dataclasses.replace(CPU, reward_scale=0.01, v_min=-10.0, v_max=100.0
 against 7 of 48 unscaled). Returns are logged in contest units; only the replay is scaled.
 The measurements are in docs/results/learning.md."""
 
-PRESETS: dict[str, RainbowConfig] = {"contest": CONTEST, "hessel": HESSEL, "cpu": CPU, "cpu-short": CPU_SHORT}
+CPU_SHORT_100K = dataclasses.replace(
+    CPU_SHORT, update_period_steps=8, target_update_steps=8_000, learning_starts_transitions=5_000
+)
+"""``cpu-short`` at a lower replay ratio, for runs of about 100k agent steps: one update every 8 agent
+steps at batch 32 (4 replayed samples per agent step, against ``cpu-short``'s 16), a target sync every
+8k steps (1,000 updates, as ``cpu-short``'s 2k) and 5k random warm-up transitions. Why: the
+environments give agent steps far faster than the learner makes updates, so at the same compute a
+lower ratio sees more fresh data. Measured in docs/results/learning.md (5 seeds per split): 100k
+steps at this ratio learned more than 20k at ``cpu-short``'s or 50k at a ratio of 8, in about 12
+minutes per run on two cores."""
+
+PRESETS: dict[str, RainbowConfig] = {
+    "contest": CONTEST,
+    "hessel": HESSEL,
+    "cpu": CPU,
+    "cpu-short": CPU_SHORT,
+    "cpu-short-100k": CPU_SHORT_100K,
+}
 """The named presets."""
 
 

@@ -42,8 +42,21 @@ def test_cpu_preset_is_smaller_than_contest():
     assert cpu.learning_starts_transitions < contest.learning_starts_transitions
 
 
+def test_cpu_short_100k_is_cpu_short_at_a_replay_ratio_of_four():
+    short, long_ = get_preset("cpu-short"), get_preset("cpu-short-100k")
+    assert long_.batch_size / long_.update_period_steps == 4.0
+    assert short.batch_size / short.update_period_steps == 16.0
+    # the target network is synced every 1,000 updates in both
+    assert long_.target_update_steps / long_.update_period_steps == 1_000
+    assert short.target_update_steps / short.update_period_steps == 1_000
+    assert long_.learning_starts_transitions == 5_000
+    changed = {"update_period_steps", "target_update_steps", "learning_starts_transitions"}
+    same = {k: v for k, v in vars(long_).items() if k not in changed}
+    assert same == {k: v for k, v in vars(short).items() if k not in changed}
+
+
 def test_unknown_preset_lists_valid_names():
-    valid = "contest, cpu, cpu-short, hessel"
+    valid = "contest, cpu, cpu-short, cpu-short-100k, hessel"
     with pytest.raises(RainbowError, match=rf"unknown Rainbow preset 'atari'.*{valid}"):
         get_preset("atari")
 

@@ -28,14 +28,15 @@ class TrainConfig:
     split: str = "sonic1-split1"
     """Split name (a file in ``splits/``, e.g. ``sonic1-split1``) or a path to a split CSV."""
     curriculum: str = "rgc"
-    """Which curriculum picks the training levels: ``joint``, ``epopt`` or ``rgc``."""
+    """Which curriculum picks the training levels: ``joint``, ``epopt``, ``rgc``, ``plr`` or ``tscl``."""
     curriculum_options: dict[str, Any] = field(default_factory=dict)
     """Options of the curriculum (fields of its options dataclass); unset fields take its defaults."""
     backend: Backend = "auto"
     """``retro`` (the real games; needs the ROMs), ``synthetic`` (the procedural stand-in), or ``auto``:
     retro when the split's game ROM is imported, else synthetic (the choice is printed and recorded)."""
     preset: str = "cpu"
-    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel``, ``cpu`` or ``cpu-short``."""
+    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel``, ``cpu``, ``cpu-short`` or
+    ``cpu-short-100k``."""
     rainbow: RainbowConfig | None = None
     """The resolved Rainbow hyperparameters (the preset with any overrides applied); None takes the
     ``preset``'s own, so a config built in Python trains with the preset it records."""
