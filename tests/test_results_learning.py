@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 
 from sonic_rgc.results.errors import ResultsError
-from sonic_rgc.results.learning import agents_needed, power, ratio_band, training_windows
+from sonic_rgc.results.learning import (
+    agents_needed,
+    episode_noise_variance,
+    power,
+    ratio_band,
+    training_windows,
+)
 from sonic_rgc.results.load import load_sweep
 from sonic_rgc.results.testing import write_levels_csv, write_run, write_sweep
 from sonic_rgc.rundir import EPISODE_COLUMNS, RunDir
@@ -61,6 +67,27 @@ def test_training_windows_average_the_kept_training_episodes_per_part_of_the_bud
     assert training_windows(run, 10)[1] is None
 
 
+def write_eval_episodes(run_dir: Path, level_set: str, returns: dict[str, list[float]]) -> None:
+    """The final evaluation's episodes.csv of ``run_dir``: per level, its episodes' contest returns."""
+    path = RunDir(run_dir).final_evaluation(level_set).episodes_csv
+    rows = [
+        f"G/{level},{level_set},{i},{r},100,False" for level, rs in returns.items() for i, r in enumerate(rs)
+    ]
+    path.write_text("level,set,episode,contest_return,length_steps,completed\n" + "\n".join(rows) + "\n")
+
+
+def test_episode_noise_variance_is_the_squared_standard_error_of_the_score(tmp_path: Path) -> None:
+    fabricated_sweep(tmp_path / "sweep", seeds=1)
+    run_dir = tmp_path / "sweep" / "runs" / "toy-split-joint-s0"
+    run = load_sweep(tmp_path / "sweep").runs[0]
+    assert episode_noise_variance(run, "test") is None  # no episodes file
+    # level 1: var 50 over 2 episodes -> 25; level 2: no spread; a mean of 2 levels divides by 4
+    write_eval_episodes(run_dir, "test", {"B.Act1": [0.0, 10.0], "B.Act2": [4.0, 4.0, 4.0, 4.0]})
+    assert episode_noise_variance(run, "test") == pytest.approx(25 / 4)
+    write_eval_episodes(run_dir, "test", {"B.Act1": [0.0, 10.0], "B.Act2": [4.0]})
+    assert episode_noise_variance(run, "test") is None  # a level played once has no variance
+
+
 def test_ratio_band_resamples_paired_agents() -> None:
     rng = np.random.default_rng(0)
     band = ratio_band(np.array([1.0, 2.0, 3.0]), np.array([2.0, 4.0, 6.0]), 500, rng)
@@ -107,7 +134,7 @@ def test_the_cli_writes_the_report_and_the_curves(tmp_path: Path) -> None:
     assert "| 1,000 | 80 [80, 80] | 102 [" in report  # the final evaluation closes the curve
     assert "| toy-split | 4 | 400 | 202 [" in report
     assert "| 0.50 [0.50, 0.51] | 0.50 [0.50, 0.50] | 50 / 45 (0.90) | 4.03x |" in report
-    assert "| toy-split | 102, 1 (0.01) | 2: 1.00 | 2 |" in report
+    assert "| toy-split | 102, 1 (0.01) | - | 2: 1.00 | 2 |" in report  # no evaluation episodes written
     assert (tmp_path / "out" / "learning_curves.png").stat().st_size > 0
     missing = subprocess.run(
         [*cmd[:3], "--random-dir", str(tmp_path / "nowhere"), "--out-dir", str(tmp_path / "out2")],
@@ -124,4 +151,4 @@ def test_one_agent_gets_its_tables_but_no_power_analysis(tmp_path: Path) -> None
     assert result.returncode == 0, result.stderr
     report = (tmp_path / "sweep" / "figures" / "report.md").read_text()
     assert "| toy-split | 1 | 400 | 200 [200, 200] |" in report  # no random play given: its columns say "-"
-    assert "| toy-split | 1 agent: no spread to resample | - | - |" in report
+    assert "| toy-split | 1 agent: no spread to resample | - | - | - |" in report

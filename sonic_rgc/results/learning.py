@@ -11,7 +11,9 @@ Read from a sweep (or its results store) of Joint runs and a random-play evaluat
 * **power**: how many agents per curriculum resolve a given ratio (the Figure 2 protocol: a 95%
   percentile bootstrap CI of the ratio of mean scores, agents resampled independently per side, that
   excludes 1), estimated by simulating experiments whose agents are drawn from the measured Joint
-  agents, one side's scores multiplied by the ratio.
+  agents, one side's scores multiplied by the ratio; beside it, how much of the agents' spread the
+  evaluation episodes alone explain (the rest is agents that differ, which more evaluation episodes
+  would not remove).
 """
 
 from __future__ import annotations
@@ -79,6 +81,9 @@ class SplitReport:
     """Per agent: the share of training acts it completed in at least one final evaluation episode."""
     test_scores: tuple[float, ...]
     """Each agent's final held-out score (what the power analysis resamples)."""
+    test_episode_variance: float | None
+    """The mean over agents of :func:`episode_noise_variance` of the held-out score (None where a run
+    lacks its final evaluation's episodes)."""
     updates: tuple[int | None, ...]
     random: RandomPlay | None
 
@@ -101,6 +106,23 @@ def _completed_share(run: RunResult) -> float:
     """Share of the run's training levels with a completion in the final evaluation."""
     rows = read_rows(RunDir(run.path).final_evaluation(TRAIN).levels_csv, ("completion_rate",))
     return sum(float(r["completion_rate"]) > 0 for r in rows) / len(rows)
+
+
+def episode_noise_variance(run: RunResult, level_set: str) -> float | None:
+    """The part of the variance of the agent's score on ``level_set`` that its evaluation episodes
+    alone would give an agent of fixed quality: the squared standard error of a mean of per-level
+    means, ``sum_l var_l / n_l / L^2``. None without the final evaluation's ``episodes.csv`` or with a
+    level played fewer than twice."""
+    path = RunDir(run.path).final_evaluation(level_set).episodes_csv
+    if not path.is_file():
+        return None
+    by_level: dict[str, list[float]] = {}
+    for row in read_rows(path, ("level", "contest_return")):
+        by_level.setdefault(row["level"], []).append(float(row["contest_return"]))
+    if not by_level or min(len(v) for v in by_level.values()) < 2:
+        return None
+    total = sum(float(np.var(v, ddof=1)) / len(v) for v in by_level.values())
+    return total / len(by_level) ** 2
 
 
 def read_random_play(levels_csv: Path) -> RandomPlay:
@@ -153,6 +175,7 @@ def split_report(
         )
     train_scores = np.array([run.score(TRAIN) for run in runs])
     test_scores = np.array([run.score(TEST) for run in runs])
+    noise = [episode_noise_variance(run, TEST) for run in runs]
     return SplitReport(
         split=runs[0].split,
         agents=len(runs),
@@ -162,6 +185,7 @@ def split_report(
         ratio=ratio_band(test_scores, train_scores, reps, rng),
         completed_share=_band([_completed_share(run) for run in runs], reps, rng),
         test_scores=tuple(float(s) for s in test_scores),
+        test_episode_variance=None if None in noise else float(np.mean(noise)),
         updates=tuple(run.updates for run in runs),
         random=random,
     )
@@ -287,20 +311,26 @@ def report_markdown(
         "",
         "## Power: agents per curriculum to resolve a 15% ratio",
         "",
-        "| split | agents' held-out scores: mean, sd (cv) | power at n agents | n for 80% power |",
-        "| --- | --- | --- | ---: |",
+        "| split | agents' held-out scores: mean, sd (cv) | of the variance, from evaluation episodes "
+        "| power at n agents | n for 80% power |",
+        "| --- | --- | --- | --- | ---: |",
     ]
     for rep in reports:
         if rep.split not in needed:
-            lines.append(f"| {rep.split} | {rep.agents} agent: no spread to resample | - | - |")
+            lines.append(f"| {rep.split} | {rep.agents} agent: no spread to resample | - | - | - |")
             continue
         scores = np.asarray(rep.test_scores)
         n, tried = needed[rep.split]
         powers = ", ".join(f"{k}: {v:.2f}" for k, v in tried.items())
         sd = scores.std(ddof=1)
+        noise = (
+            "-"
+            if rep.test_episode_variance is None
+            else f"{rep.test_episode_variance / sd**2:.0%} (sd {rep.test_episode_variance**0.5:,.0f})"
+        )
         lines.append(
-            f"| {rep.split} | {scores.mean():,.0f}, {sd:,.0f} ({sd / scores.mean():.2f}) | {powers} "
-            f"| {n if n is not None else f'> {max(tried)}'} |"
+            f"| {rep.split} | {scores.mean():,.0f}, {sd:,.0f} ({sd / scores.mean():.2f}) | {noise} "
+            f"| {powers} | {n if n is not None else f'> {max(tried)}'} |"
         )
     return "\n".join(lines) + "\n"
 
