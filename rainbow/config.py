@@ -243,10 +243,11 @@ CPU_SHORT_100K = dataclasses.replace(
 """``cpu-short`` at a lower replay ratio, for runs of about 100k agent steps: one update every 8 agent
 steps at batch 32 (4 replayed samples per agent step, against ``cpu-short``'s 16), a target sync every
 8k steps (1,000 updates, as ``cpu-short``'s 2k) and 5k random warm-up transitions. Why: the
-environments give agent steps far faster than the learner makes updates, so at the same compute a
-lower ratio sees more fresh data. Measured in docs/results/learning.md (5 seeds per split): 100k
-steps at this ratio learned more than 20k at ``cpu-short``'s or 50k at a ratio of 8, in about 12
-minutes per run on two cores."""
+environments give agent steps far faster than the learner makes updates, so at about the same
+compute a lower ratio sees five times the data. Measured in docs/results/learning.md (5 seeds per
+split, 10-12 minutes of training per run on two cores): a little better than 20k steps at
+``cpu-short``'s ratio on the training acts, as good as 50k at a ratio of 8, and agents that still
+collapse for a while (a checkpoint that stops moving) at some point of most runs."""
 
 PRESETS: dict[str, RainbowConfig] = {
     "contest": CONTEST,
