@@ -246,8 +246,8 @@ steps at batch 32 (4 replayed samples per agent step, against ``cpu-short``'s 16
 environments give agent steps far faster than the learner makes updates, so at about the same
 compute a lower ratio sees five times the data. Measured in docs/results/learning.md (5 seeds per
 split, 10-12 minutes of training per run on two cores): a little better than 20k steps at
-``cpu-short``'s ratio on the training acts, as good as 50k at a ratio of 8, and agents that still
-collapse for a while (a checkpoint that stops moving) at some point of most runs."""
+``cpu-short``'s ratio, as good as 50k at a ratio of 8, and in half the runs a policy that collapses
+for a while (a checkpoint that stops moving)."""
 
 PRESETS: dict[str, RainbowConfig] = {
     "contest": CONTEST,
