@@ -16,6 +16,8 @@ from sonic_rgc.results.learning import (
     episode_noise_variance,
     power,
     ratio_band,
+    report_markdown,
+    split_report,
     training_windows,
 )
 from sonic_rgc.results.load import load_sweep
@@ -86,6 +88,20 @@ def test_episode_noise_variance_is_the_squared_standard_error_of_the_score(tmp_p
     assert episode_noise_variance(run, "test") == pytest.approx(25 / 4)
     write_eval_episodes(run_dir, "test", {"B.Act1": [0.0, 10.0], "B.Act2": [4.0]})
     assert episode_noise_variance(run, "test") is None  # a level played once has no variance
+
+
+def test_agents_without_spread_get_no_episode_share_instead_of_a_division_by_zero(tmp_path: Path) -> None:
+    write_sweep(tmp_path / "sweep", [("toy-split", "joint", s) for s in range(2)], total_steps=1_000)
+    for s in range(2):
+        run_dir = tmp_path / "sweep" / "runs" / f"toy-split-joint-s{s}"
+        write_run(run_dir, seed=s, train={"A.Act1": 5.0, "A.Act2": 5.0}, test={"B.Act1": 5.0}, updates=400)
+        write_episodes(run_dir, [(200, "train", 10.0, 1)])
+        write_eval_episodes(run_dir, "test", {"B.Act1": [0.0, 10.0]})
+    runs = load_sweep(tmp_path / "sweep").runs
+    report = split_report(runs, 2, None, reps=50, seed=0)
+    assert report.test_episode_variance == pytest.approx(25.0)
+    text = report_markdown([report], {"toy-split": agents_needed(report.test_scores, candidates=[2])})
+    assert "| toy-split | 5, 0 (0.00) | - | 2: 1.00 | 2 |" in text
 
 
 def test_ratio_band_resamples_paired_agents() -> None:

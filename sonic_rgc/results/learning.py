@@ -325,7 +325,7 @@ def report_markdown(
         sd = scores.std(ddof=1)
         noise = (
             "-"
-            if rep.test_episode_variance is None
+            if rep.test_episode_variance is None or sd == 0
             else f"{rep.test_episode_variance / sd**2:.0%} (sd {rep.test_episode_variance**0.5:,.0f})"
         )
         lines.append(
