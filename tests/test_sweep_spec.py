@@ -108,6 +108,14 @@ def test_plan_is_the_cross_product_with_contract_names(tmp_path: Path) -> None:
         "label": "epopt-epsilon0.2",
         "seed": 1,
     }
+    # started seed by seed, so a sweep stopped part way leaves its cells balanced
+    assert [r.name for r in plan.launch_order()[:4]] == [
+        "sonic1-split1-joint-s0",
+        "sonic1-split1-epopt-epsilon0.2-s0",
+        "two-joint-s0",
+        "two-epopt-epsilon0.2-s0",
+    ]
+    assert sorted(r.name for r in plan.launch_order()) == sorted(r.name for r in plan.runs)
 
 
 @pytest.mark.parametrize(

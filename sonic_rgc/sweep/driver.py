@@ -70,7 +70,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     sweep_dir = Path(config.out_dir).resolve()
     if config.dry_run:
         plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
-        tasks = [RunTask(sweep_dir, plan, run, torch_threads(config, plan)) for run in plan.runs]
+        tasks = [RunTask(sweep_dir, plan, run, torch_threads(config, plan)) for run in plan.launch_order()]
         print(describe(plan, tasks))
         return SweepOutcome(sweep_dir, plan, [])
     plan = build_plan(config)  # a bad command creates nothing
@@ -81,7 +81,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
 
 def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepOutcome:
     threads = torch_threads(config, plan)
-    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.runs]
+    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.launch_order()]
     ensure_dir(sweep_dir / "runs", "sweep directory")
     write_plan(sweep_dir, plan)
     store = ResultsStore(config.store) if config.store is not None else None

@@ -238,6 +238,12 @@ class SweepPlan:
         data["runs"] = [run.to_dict() for run in self.runs]
         return data
 
+    def launch_order(self) -> list[RunSpec]:
+        """The runs in the order they are started: seed by seed (each seed's splits x curricula
+        together), so a sweep stopped part way, or run in parts over several machines, leaves every
+        cell with the same number of finished seeds, give or take one."""
+        return sorted(self.runs, key=lambda run: run.seed)
+
     @property
     def checkpoint_interval_steps(self) -> int:
         """Interval giving ``curve_points`` periodic checkpoints within the budget (rounded up)."""
