@@ -59,6 +59,38 @@ def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: P
     assert (sweep / "figures" / "figure2.pdf").stat().st_size > 0
 
 
+def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    planned = [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1, 2)]
+    write_sweep(sweep, planned)
+    for split, label, seed in planned:
+        factor = 2.0 if label == "rgc" else 1.0
+        write_run(
+            sweep / "runs" / run_name(split, label, seed),
+            curriculum=label,
+            seed=seed,
+            train={"A.Act1": 100 + seed, "A.Act2": 100},
+            test={"B.Act1": factor * (40 + seed)},
+        )
+    random = tmp_path / "random" / "toy-split"
+    random.mkdir(parents=True)
+    (random / "levels.csv").write_text(
+        "level,set,mean_return\nSonicTheHedgehog-Genesis-v0/A.Act1,train,20\n"
+        "SonicTheHedgehog-Genesis-v0/A.Act2,train,30\nSonicTheHedgehog-Genesis-v0/B.Act1,test,10\n"
+    )
+    out = tmp_path / "figs"
+    main_figure2(
+        [str(sweep), "--random-dir", str(tmp_path / "random"), "--out-dir", str(out), "--reps", "200"]
+    )
+    assert "| toy-split | train | 25.0 | 100.5 | 0.25 |" in (out / "figure2.md").read_text(encoding="utf-8")
+    assert "| B.Act1 | 41 | 82 | 10 |" in (out / "levels.md").read_text(encoding="utf-8")
+    claims = (out / "claims.md").read_text(encoding="utf-8")
+    assert "RgC at least 1.15x Joint | 2.00 [" in claims and "holds: the CI lies above 1.15" in claims
+    with pytest.raises(SystemExit) as exit_info:  # a split without its random-play evaluation
+        main_figure2([str(sweep), "--random-dir", str(tmp_path), "--out-dir", str(out), "--reps", "20"])
+    assert exit_info.value.code == 2
+
+
 def test_figure6_writes_the_heatmap(tmp_path: Path) -> None:
     rows = [(step, lvl, p) for step in (100, 200) for lvl, p in (("A.Act1", 0.7), ("A.Act2", 0.3))]
     run_dir = write_run(tmp_path / "run", curriculum="rgc", curriculum_rows=rows)

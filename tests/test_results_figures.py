@@ -16,8 +16,9 @@ from sonic_rgc.results import (
     load_sweep,
     read_curriculum,
 )
-from sonic_rgc.results.figures import pool_curve_points
+from sonic_rgc.results.figures import played_windows, pool_curve_points
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
+from sonic_rgc.rundir import RunDir
 
 
 def assert_images(paths: list[Path], stem: Path) -> None:
@@ -98,3 +99,17 @@ def test_curve_points_are_pooled_on_the_checkpoint_grid() -> None:
     pooled = pool_curve_points([late, short], total_steps=20_000)
     assert [step for step, _ in pooled] == [10_000.0, 15_000.0, 20_000.0]
     assert [scores.tolist() for _, scores in pooled] == [[10.0, 1.0], [20.0, 2.0], [40.0, 3.0]]
+
+
+def test_played_windows_pool_every_training_episode_per_part_of_the_budget(tmp_path: Path) -> None:
+    results = load_sweep(fabricated_sweep(tmp_path / "sweep", curves=True))
+    runs = [r for r in results.runs if (r.split, r.label) == ("s1", "rgc")]
+    assert played_windows(runs, 3) == []  # no episodes.csv written: nothing to pool
+    for run, returns in zip(runs[:2], ([10.0, 20.0], [30.0, 50.0]), strict=True):
+        RunDir(run.path).episodes.write_text(
+            "step,kind,return,kept\n"
+            f"100,train,{returns[0]},1\n250,train,{returns[1]},0\n260,eval_pre,999,1\n900,train,{returns[1]},1\n"
+        )
+    pooled = played_windows(runs, 3)
+    assert [step for step, _ in pooled] == [300.0, 900.0]  # the middle third has no episode
+    assert pooled[0][1].tolist() == [15.0, 40.0] and pooled[1][1].tolist() == [20.0, 50.0]

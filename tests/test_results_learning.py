@@ -67,6 +67,8 @@ def test_training_windows_average_the_kept_training_episodes_per_part_of_the_bud
     assert training_windows(run, 2) == [3.0, 15.0]
     assert training_windows(run, 4) == [2.0, 4.0, 10.0, 20.0]
     assert training_windows(run, 10)[1] is None
+    # every episode played, EPOpt's discarded ones too: the policy on the tasks it drew
+    assert training_windows(run, 2, kept_only=False) == [3.0, (10.0 + 99.0 + 20.0) / 3]
 
 
 def write_eval_episodes(run_dir: Path, level_set: str, returns: dict[str, list[float]]) -> None:

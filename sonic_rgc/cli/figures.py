@@ -22,6 +22,7 @@ from sonic_rgc.results import (
     write_csv,
     write_markdown,
 )
+from sonic_rgc.results.claims import claims_markdown, paper_claims
 from sonic_rgc.results.learning import (
     agents_needed,
     curves_figure,
@@ -30,6 +31,8 @@ from sonic_rgc.results.learning import (
     report_markdown,
     split_report,
 )
+from sonic_rgc.results.per_level import per_level_markdown, per_level_rows, write_per_level_csv
+from sonic_rgc.results.random_play import random_markdown, random_ratios, random_rows, read_random_dir
 from sonic_rgc.results.tables import missing_markdown
 from sonic_rgc.rundir import FIGURE_FORMATS, EvalDir, RunDir
 
@@ -41,7 +44,12 @@ class Figure2Args:
     sweep_dir: Annotated[Path, tyro.conf.Positional]
     """The sweep directory (with sweep.json), or a folder of run directories."""
     out_dir: Path | None = None
-    """Where figure2.csv/.md, figure2.png/.pdf and learning_curves.png/.pdf go (default SWEEP_DIR/figures)."""
+    """Where figure2.csv/.md, figure2.png/.pdf, learning_curves.png/.pdf, levels.csv/.md and claims.md
+    go (default SWEEP_DIR/figures)."""
+    random_dir: Path | None = None
+    """Random-play evaluations, one per split: RANDOM_DIR/<split>/levels.csv (evaluate.py RUN --levels all
+    --policy random --out-dir RANDOM_DIR/<split>); they add random play to the table, the figure and
+    the per-level tables."""
     reps: int = DEFAULT_REPS
     """Bootstrap replications per confidence interval."""
     seed: int = 0
@@ -81,19 +89,40 @@ class Figure6Args:
     """Output path without suffix (.png and .pdf are written; default RUN_DIR/figures/figure6)."""
 
 
+def _write_text(path: Path, text: str) -> Path:
+    atomic_write_text(path, text)
+    return path
+
+
 def run_figure2(args: Figure2Args) -> list[Path]:
     """Write the table and figures of a sweep; print the table and the runs whose results are missing."""
     out_dir = args.out_dir if args.out_dir is not None else args.sweep_dir / "figures"
     results = load_sweep(args.sweep_dir)
     table = aggregate(results, reps=args.reps, seed=args.seed)
+    splits = [run.split for run in results.runs]
+    random = read_random_dir(args.random_dir, splits) if args.random_dir is not None else None
+    random_table = random_rows(table.rows, random) if random is not None else []
+    levels = per_level_rows(results, random)
+    claims = paper_claims(results, table.rows, reps=args.reps, seed=args.seed)
     ensure_dir(out_dir, "--out-dir")  # one line, not a traceback from deep inside the first write
     written = [
         write_csv(table.rows, out_dir / "figure2.csv"),
-        write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes),
-        *figure2(table.rows, out_dir / "figure2", results.labels),
+        write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes, random_table),
+        *figure2(table.rows, out_dir / "figure2", results.labels, random_ratios(random_table)),
+        write_per_level_csv(levels, out_dir / "levels.csv"),
+        _write_text(out_dir / "levels.md", per_level_markdown(levels)),
     ]
-    curves = learning_curves(results, out_dir / "learning_curves", reps=args.reps, seed=args.seed)
+    if claims:
+        written.append(_write_text(out_dir / "claims.md", claims_markdown(claims)))
+    random_means = {(r.game, r.split, r.level_set): r.mean_return for r in random_table}
+    curves = learning_curves(
+        results, out_dir / "learning_curves", reps=args.reps, seed=args.seed, random=random_means
+    )
     print(markdown(table.rows), end="")
+    if random_table:
+        print("\nrandom play on the same levels:\n" + random_markdown(random_table), end="")
+    if claims:
+        print("\nthe paper's claims:\n" + claims_markdown(claims), end="")
     if results.missing:
         print(f"\nruns with missing results ({len(results.missing)}):")
         print(missing_markdown(results.missing), end="")

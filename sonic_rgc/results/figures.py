@@ -10,6 +10,7 @@ import csv
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -18,7 +19,7 @@ from scipy import stats
 from sonic_rgc.fsutil import atomic_open
 from sonic_rgc.results.aggregate import DEFAULT_REPS, Estimate
 from sonic_rgc.results.errors import NotASweepError, ResultsError
-from sonic_rgc.results.load import SweepResults
+from sonic_rgc.results.load import RunResult, SweepResults, training_windows
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, FIGURE_FORMATS, FINAL_LEVEL_SETS, RunDir
 
 
@@ -47,8 +48,14 @@ def _short_game(game: str) -> str:
     return "+".join(g.removesuffix("-Genesis") for g in game.split("+"))
 
 
-def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = ()) -> list[Path]:
-    """Bars of mean return relative to Joint per game/split, a panel per level set, CI error bars."""
+def figure2(
+    rows: Sequence[Estimate],
+    stem: str | Path,
+    labels: Sequence[str] = (),
+    random: Mapping[tuple[str, str, str], float] | None = None,
+) -> list[Path]:
+    """Bars of mean return relative to Joint per game/split, a panel per level set, CI error bars;
+    ``random`` (random play's ratio to Joint by game, split and set) adds a mark across each group."""
     if not rows:
         raise ResultsError("there are no estimates to draw; aggregate a sweep with results first")
     groups = list(dict.fromkeys((r.game, r.split) for r in rows))
@@ -76,6 +83,21 @@ def figure2(rows: Sequence[Estimate], stem: str | Path, labels: Sequence[str] = 
                 xs, ys, width, yerr=[err_low, err_high], capsize=3, color=colours[i],
                 label=f"{label} ({_count(counts)})",
             )  # fmt: skip
+        marks = [
+            (g, random[(*group, level_set)])
+            for g, group in enumerate(groups)
+            if (*group, level_set) in (random or {})
+        ]
+        if marks:
+            xs, ys = zip(*marks, strict=True)
+            ax.hlines(
+                ys,
+                np.array(xs) - 0.45,
+                np.array(xs) + 0.45,
+                colors="grey",
+                linestyles=":",
+                label="random play",
+            )
         ax.axhline(1.0, color="black", linestyle="--", linewidth=1, label="Joint = 1.0")
         ticks = [f"{_short_game(game)}\n{split}" for game, split in groups]
         ax.set_xticks(range(len(groups)), labels=ticks, fontsize=8)
@@ -130,12 +152,54 @@ def pool_curve_points(
     return [(grid[k], np.array(scores)) for k, scores in enumerate(binned) if scores]
 
 
-def learning_curves(
-    results: SweepResults, stem: str | Path, *, reps: int = DEFAULT_REPS, seed: int = 0
-) -> list[Path] | None:
-    """Test-level return per label over training (mean over agents, shaded 95% CI), a panel per game/split.
+def _plot_band(
+    ax: Any,
+    steps: Sequence[float],
+    pooled: Sequence[np.ndarray],
+    style: Mapping[str, Any],
+    reps: int,
+    rng: np.random.Generator,
+) -> None:
+    """A mean-over-agents line with its shaded 95% bootstrap band, one point per step."""
+    mean, low, high = (
+        np.array(column) for column in zip(*(mean_band(v, reps, rng) for v in pooled), strict=True)
+    )
+    ax.plot(steps, mean, marker="o", markersize=3, **style)
+    ax.fill_between(steps, low, high, color=style["color"], alpha=0.2, linewidth=0)
 
-    The k-th curve point of every run of a label is pooled (see :func:`pool_curve_points`).
+
+def played_windows(runs: Sequence[RunResult], windows: int) -> list[tuple[float, np.ndarray]]:
+    """(window end, per-run mean return) of every training episode the runs played, per equal window
+    of the budget; runs without an episodes.csv and empty windows are left out."""
+    per_run = [
+        (run.total_steps, training_windows(run, windows, kept_only=False))
+        for run in runs
+        if run.total_steps is not None and RunDir(run.path).episodes.is_file()
+    ]
+    points = []
+    for k in range(windows):
+        values = np.array([w[k] for _, w in per_run if w[k] is not None], dtype=float)
+        if len(values):
+            points.append((max(total for total, _ in per_run) * (k + 1) / windows, values))
+    return points
+
+
+def learning_curves(
+    results: SweepResults,
+    stem: str | Path,
+    *,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    random: Mapping[tuple[str, str, str], float] | None = None,
+) -> list[Path] | None:
+    """Per label over training (mean over agents, shaded 95% CI), a column per game/split.
+
+    Top: the return of the training episodes each agent played, per equal window of the budget (as
+    many windows as curve points; EPOpt's discarded episodes count: they measure the policy on the
+    tasks its curriculum drew, which for RgC are not uniform). Bottom: the held-out-level return of
+    the learning-curve checkpoints, the k-th point of every run of a label pooled (see
+    :func:`pool_curve_points`). ``random`` (random play's mean return by game, split and set) adds
+    a dotted line to each panel.
 
     Returns None when no run has learning-curve points (a sweep run with curve_points = 0).
     """
@@ -146,24 +210,32 @@ def learning_curves(
     order = [label for label in results.labels if any(run.label == label for run in curved)]
     order += sorted({run.label for run in curved} - set(order))
     rng = np.random.default_rng(seed)
-    fig = Figure(figsize=(5.0 * len(groups), 3.8))
-    axes = fig.subplots(1, len(groups), squeeze=False)[0]
-    for ax, (game, split) in zip(axes, groups, strict=True):
+    fig = Figure(figsize=(5.0 * len(groups), 7.4))
+    axes = fig.subplots(2, len(groups), squeeze=False, sharex="col")
+    for column, (game, split) in enumerate(groups):
+        played_ax, held_out_ax = axes[0][column], axes[1][column]
         for i, label in enumerate(order):
             runs = [r for r in curved if (r.game, r.split, r.label) == (game, split, label)]
             if not runs:
                 continue
+            style = {"color": f"C{i}", "label": f"{label} (n={len(runs)})"}
             total_steps = max(run.total_steps or max(run.curve) for run in runs)
             pooled = pool_curve_points([run.curve for run in runs], total_steps)
-            steps = [step for step, _ in pooled]
-            points = [mean_band(scores, reps, rng) for _, scores in pooled]
-            mean, low, high = (np.array(column) for column in zip(*points, strict=True))
-            ax.plot(steps, mean, marker="o", markersize=3, color=f"C{i}", label=f"{label} (n={len(runs)})")
-            ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.2, linewidth=0)
-        ax.set_title(f"{game} {split}: held-out levels", fontsize=9)
-        ax.set_xlabel("training agent steps")
-        ax.set_ylabel("mean test return (95% CI)")
-        ax.legend(fontsize=8)
+            _plot_band(held_out_ax, [step for step, _ in pooled], [v for _, v in pooled], style, reps, rng)
+            played = played_windows(runs, max(len(run.curve) for run in runs))
+            if played:
+                _plot_band(played_ax, [step for step, _ in played], [v for _, v in played], style, reps, rng)
+        for ax, level_set in ((played_ax, "train"), (held_out_ax, "test")):
+            if (game, split, level_set) in (random or {}):
+                ax.axhline(random[(game, split, level_set)], color="grey", linestyle=":", label="random play")
+        played_ax.set_title(f"{_short_game(game)} {split}: training episodes played", fontsize=9)
+        played_ax.set_ylabel("mean training-episode return (95% CI)")
+        held_out_ax.set_title(f"{_short_game(game)} {split}: held-out levels", fontsize=9)
+        held_out_ax.set_ylabel("mean test return (95% CI)")
+        held_out_ax.set_xlabel("training agent steps")
+        for ax in (played_ax, held_out_ax):
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8)
     return save_figure(fig, stem)
 
 

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from sonic_rgc.errors import check_positive_int
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, pool_curve_points, save_figure
-from sonic_rgc.results.load import RunResult, SweepResults, read_rows
+from sonic_rgc.results.load import RunResult, SweepResults, read_level_returns, read_rows, training_windows
 from sonic_rgc.rundir import RunDir
 
 TRAIN, TEST = "train", "test"
@@ -88,20 +88,6 @@ class SplitReport:
     random: RandomPlay | None
 
 
-def training_windows(run: RunResult, windows: int) -> list[float | None]:
-    """Mean return of the training episodes ending in each of ``windows`` equal parts of the budget."""
-    if run.total_steps is None:
-        raise ResultsError(f"{run.name}: config.json has no total_steps")
-    sums, counts = [0.0] * windows, [0] * windows
-    for row in read_rows(RunDir(run.path).episodes, ("step", "kind", "return")):
-        if row["kind"] != "train" or row.get("kept", "1") != "1":
-            continue
-        k = min(windows - 1, max(0, (int(row["step"]) - 1) * windows // run.total_steps))
-        sums[k] += float(row["return"])
-        counts[k] += 1
-    return [s / c if c else None for s, c in zip(sums, counts, strict=True)]
-
-
 def _completed_share(run: RunResult) -> float:
     """Share of the run's training levels with a completion in the final evaluation."""
     rows = read_rows(RunDir(run.path).final_evaluation(TRAIN).levels_csv, ("completion_rate",))
@@ -127,13 +113,12 @@ def episode_noise_variance(run: RunResult, level_set: str) -> float | None:
 
 def read_random_play(levels_csv: Path) -> RandomPlay:
     """Random play's mean over levels per set, from an evaluation's ``levels.csv``."""
-    rows = read_rows(levels_csv, ("set", "mean_return"))
+    returns = read_level_returns(levels_csv)
     means = {}
     for level_set in (TRAIN, TEST):
-        values = [float(r["mean_return"]) for r in rows if r["set"] == level_set]
-        if not values:
+        if not returns.get(level_set):
             raise ResultsError(f"{levels_csv}: no {level_set} levels; evaluate random play with --levels all")
-        means[level_set] = float(np.mean(values))
+        means[level_set] = float(np.mean(list(returns[level_set].values())))
     return RandomPlay(means[TRAIN], means[TEST])
 
 

@@ -106,6 +106,11 @@ def _level_key(level: str) -> tuple[str, str]:
     return _VERSION_SUFFIX.sub("", game), state
 
 
+def level_state(level: str) -> str:
+    """The state of a ``GAME[-v0]/STATE`` level name (``GreenHillZone.Act2``)."""
+    return _level_key(level)[1]
+
+
 def _read_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
@@ -161,6 +166,39 @@ def _read_levels(
         return None, f"{shown} lacks level(s) {', '.join(lacking)}"
     wanted = set(expected)
     return {level: r for level, r in returns.items() if _level_key(level) in wanted}, None
+
+
+def training_windows(run: RunResult, windows: int, *, kept_only: bool = True) -> list[float | None]:
+    """Mean return of the training episodes ending in each of ``windows`` equal parts of the budget.
+
+    ``kept_only``: only the episodes that entered the replay (EPOpt's adversarial batches keep their
+    worst few), i.e. what the agent learned from; False: every training episode it played, a measure
+    of the policy on the tasks its curriculum drew. Joint keeps every episode, so both agree there.
+    """
+    if run.total_steps is None:
+        raise ResultsError(f"{run.name}: config.json has no total_steps")
+    sums, counts = [0.0] * windows, [0] * windows
+    for row in read_rows(RunDir(run.path).episodes, ("step", "kind", "return")):
+        if row["kind"] != "train" or (kept_only and row.get("kept", "1") != "1"):
+            continue
+        k = min(windows - 1, max(0, (int(row["step"]) - 1) * windows // run.total_steps))
+        sums[k] += float(row["return"])
+        counts[k] += 1
+    return [s / c if c else None for s, c in zip(sums, counts, strict=True)]
+
+
+def read_level_returns(levels_csv: Path) -> dict[str, dict[str, float]]:
+    """An evaluation's per-level mean returns by level set: ``{set: {level: mean_return}}`` (e.g. random
+    play's, ``evaluate.py --policy random --levels all``)."""
+    returns: dict[str, dict[str, float]] = {}
+    for row in read_rows(levels_csv, ("level", "set", "mean_return")):
+        try:
+            returns.setdefault(row["set"], {})[row["level"]] = float(row["mean_return"])
+        except ValueError:
+            raise ResultsError(
+                f"{levels_csv}: mean_return {row['mean_return']!r} of level {row['level']} is not a number"
+            ) from None
+    return returns
 
 
 def _status_entry(status: Any, name: str) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from pathlib import Path
 from sonic_rgc.fsutil import atomic_open, atomic_write_text
 from sonic_rgc.results.aggregate import Estimate
 from sonic_rgc.results.load import MissingRun
+from sonic_rgc.results.random_play import RandomRow, random_markdown
 
 CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
 """Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
@@ -62,18 +63,48 @@ def _updates(row: Estimate) -> str:
     return f"{row.updates_min:,}-{row.updates_max:,}"
 
 
+NOT_STARTED = ("the run directory",)
+"""What a planned run that was never started (no state, no directory) is missing."""
+
+
 def missing_markdown(missing: Sequence[MissingRun]) -> str:
-    """A Markdown list of the runs whose results are missing (empty string when none are)."""
-    if not missing:
-        return ""
-    return "".join(f"- {m.describe()}\n" for m in missing)
+    """A Markdown list of the runs whose results are missing (empty string when none are); runs
+    planned but never started share one line, so a sweep in parts stays readable."""
+    waiting = [m for m in missing if m.missing == NOT_STARTED and m.state is None]
+    text = "".join(f"- {m.describe()}\n" for m in missing if m not in waiting)
+    cells: dict[tuple[str, str], list[int | None]] = {}
+    for m in waiting:
+        cells.setdefault((m.split, m.label), []).append(m.seed)
+    for (split, label), seeds in cells.items():
+        text += f"- {split} {label}: {len(seeds)} planned runs not started (seeds {_seed_ranges(seeds)})\n"
+    return text
+
+
+def _seed_ranges(seeds: Sequence[int | None]) -> str:
+    """``0-4, 7`` for seeds 0, 1, 2, 3, 4, 7."""
+    known = sorted(s for s in seeds if s is not None)
+    spans: list[list[int]] = []
+    for seed in known:
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    text = [f"{a}" if a == b else f"{a}-{b}" for a, b in spans]
+    return ", ".join(text + (["?"] if len(known) < len(seeds) else []))
 
 
 def write_markdown(
-    rows: Sequence[Estimate], path: str | Path, missing: Sequence[MissingRun] = (), notes: Sequence[str] = ()
+    rows: Sequence[Estimate],
+    path: str | Path,
+    missing: Sequence[MissingRun] = (),
+    notes: Sequence[str] = (),
+    random: Sequence[RandomRow] = (),
 ) -> Path:
-    """Write the Markdown table, then the missing runs and notes (if any), to ``path`` atomically."""
+    """Write the Markdown table, then random play, the missing runs and notes (if any), to ``path``
+    atomically."""
     text = markdown(rows)
+    if random:
+        text += f"\nRandom play on the same levels:\n\n{random_markdown(random)}"
     if missing:
         text += f"\nRuns with missing results ({len(missing)}):\n\n{missing_markdown(missing)}"
     if notes:

@@ -1,0 +1,21 @@
+"""The Figure 2 table's missing-runs list: failures one per line, runs not started grouped per cell."""
+
+from __future__ import annotations
+
+from sonic_rgc.results import MissingRun
+from sonic_rgc.results.tables import missing_markdown
+
+
+def test_runs_not_started_are_grouped_per_cell_with_their_seeds() -> None:
+    not_started = [
+        MissingRun(f"s1-rgc-s{seed}", "s1", "rgc", seed, ("the run directory",)) for seed in (0, 1, 2, 5)
+    ]
+    failed = MissingRun("s1-rgc-s3", "s1", "rgc", 3, ("the run directory",), state="failed", error="boom")
+    half = MissingRun("s1-joint-s0", "s1", "joint", 0, ("eval/final-test/levels.csv",))
+    text = missing_markdown([*not_started, failed, half])
+    assert text.splitlines() == [
+        "- s1-rgc-s3 [failed]: missing the run directory (error: boom)",
+        "- s1-joint-s0: missing eval/final-test/levels.csv",
+        "- s1 rgc: 4 planned runs not started (seeds 0-2, 5)",
+    ]
+    assert missing_markdown([]) == ""
