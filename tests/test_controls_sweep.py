@@ -133,6 +133,7 @@ def test_cli_errors_are_one_line(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time
 def test_ray_launcher_trains_on_a_local_cluster(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     store = tmp_path / "store"

@@ -75,6 +75,7 @@ def test_ray_workers_can_import_the_package() -> None:
     assert str(REPO) in ray_launcher.worker_env()["PYTHONPATH"].split(os.pathsep)
 
 
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time
 @pytest.mark.slow
 def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
     pytest.importorskip("ray", reason="the Ray launcher needs Ray: pip install -e .[ray] (CI installs it)")
