@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.errors import ConfigError
+from sonic_rgc.results.testing import write_run
 from sonic_rgc.sweep.driver import run_sweep, torch_threads
 from sonic_rgc.sweep.runner import RunLog, RunTask, eval_command, train_command
 from sonic_rgc.sweep.spec import (
@@ -204,6 +205,22 @@ def test_dry_run_writes_nothing_and_states_come_from_disk(tmp_path: Path, capsys
     assert disk_state(outcome.sweep_dir, run, 2) is DiskState.TRAINED
     run_sweep(cfg)
     assert "sonic1-split1-joint-s0                   done" in capsys.readouterr().out
+
+
+def test_a_dry_run_says_which_runs_the_store_would_restore(tmp_path: Path, capsys) -> None:
+    cfg = config(tmp_path, curricula=["joint"], seeds=[0, 1], dry_run=True, store=tmp_path / "store")
+    stored = write_run(
+        build_plan(cfg).runs[0].root(tmp_path / "store"),
+        train={"A.Act1": 1.0, "A.Act2": 2.0},
+        test={"B.Act1": 3.0},
+    )
+    for level_set in ("train", "test"):
+        (stored / "eval" / f"final-{level_set}" / "levels.json").write_text("{}")
+    run_sweep(cfg)
+    lines = capsys.readouterr().out.splitlines()
+    assert "in the store, restored from" in next(line for line in lines if "joint-s0 " in line)
+    assert "--run-dir" in next(line for line in lines if "joint-s1 " in line)
+    assert not cfg.out_dir.exists()
 
 
 def test_commands_and_thread_counts(tmp_path: Path) -> None:

@@ -37,7 +37,7 @@ def test_an_unfinished_run_is_not_exported(tmp_path: Path) -> None:
     store = ResultsStore(tmp_path / "store")
     finished_run(tmp_path / "sweep", done=False)
     assert not store.export(tmp_path / "sweep", SPEC)
-    assert not store.run(SPEC).root.exists()
+    assert not store.run(SPEC).root.exists() and not store.holds(SPEC)
 
 
 def test_restore_fills_a_fresh_or_half_trained_directory_and_leaves_a_finished_one(tmp_path: Path) -> None:
@@ -45,6 +45,7 @@ def test_restore_fills_a_fresh_or_half_trained_directory_and_leaves_a_finished_o
     finished_run(tmp_path / "old")
     store.export(tmp_path / "old", SPEC)
     fresh = tmp_path / "fresh"
+    assert store.holds(SPEC)
     assert store.restore(fresh, SPEC)
     assert (SPEC.root(fresh) / "DONE").exists() and not (SPEC.root(fresh) / "checkpoints").exists()
     half = tmp_path / "half"

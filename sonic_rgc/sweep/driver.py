@@ -45,12 +45,15 @@ def torch_threads(config: SweepConfig, plan: SweepPlan) -> int | None:
     return 1 if config.launcher == "ray" or config.max_parallel > 1 else None
 
 
-def describe(plan: SweepPlan, tasks: list[RunTask]) -> str:
-    """The plan as text: each run's state on disk and the command it would start with."""
+def describe(plan: SweepPlan, tasks: list[RunTask], store: ResultsStore | None = None) -> str:
+    """The plan as text: each run's state on disk and the command it would start with (or, for a run
+    the results store holds complete, that it would be restored from there)."""
     lines = [f"{len(plan.runs)} runs, {plan.total_steps} training steps each:"]
     for task in tasks:
         state = disk_state(task.sweep_dir, task.run, plan.curve_points)
-        if state is DiskState.DONE:
+        if state is not DiskState.DONE and store is not None and store.holds(task.run):
+            action = f"in the store, restored from {store.root}"
+        elif state is DiskState.DONE:
             action = "done, skipped"
         elif state is DiskState.TRAINED:
             action = "trained; evaluations to do"
@@ -71,7 +74,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     if config.dry_run:
         plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
         tasks = [RunTask(sweep_dir, plan, run, torch_threads(config, plan)) for run in plan.launch_order()]
-        print(describe(plan, tasks))
+        print(describe(plan, tasks, ResultsStore(config.store) if config.store is not None else None))
         return SweepOutcome(sweep_dir, plan, [])
     plan = build_plan(config)  # a bad command creates nothing
     ensure_dir(sweep_dir, "sweep directory")

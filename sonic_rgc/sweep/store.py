@@ -67,6 +67,10 @@ class ResultsStore:
         """Where the store keeps ``spec``'s run."""
         return RunDir(self.root / RUNS / spec.name)
 
+    def holds(self, spec: RunSpec) -> bool:
+        """Whether the store holds ``spec``'s run complete (a sweep would restore it, not train it)."""
+        return is_complete(self.run(spec))
+
     def save_plan(self, sweep_dir: Path) -> None:
         """Copy the sweep's plan into the store (so the store can be read like a sweep)."""
         _copy(sweep_dir / SWEEP_JSON, self.root / SWEEP_JSON)
@@ -84,7 +88,7 @@ class ResultsStore:
         True when it did. A half-trained run directory there is replaced (its work is redone by
         nobody: the store's copy is the finished run)."""
         stored, local = self.run(spec), RunDir(spec.root(sweep_dir))
-        if not is_complete(stored) or is_complete(local):
+        if not self.holds(spec) or is_complete(local):
             return False
         if local.root.exists():
             shutil.rmtree(local.root)
