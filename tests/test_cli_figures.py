@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.cli.figures import main, main_figure2
-from sonic_rgc.results.testing import run_name, write_run, write_sweep
+from sonic_rgc.results.testing import run_name, write_run, write_scored_sweep, write_sweep
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
@@ -60,18 +60,14 @@ def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: P
 
 
 def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp_path: Path) -> None:
-    sweep = tmp_path / "sweep"
-    planned = [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1, 2)]
-    write_sweep(sweep, planned)
-    for split, label, seed in planned:
-        factor = 2.0 if label == "rgc" else 1.0
-        write_run(
-            sweep / "runs" / run_name(split, label, seed),
-            curriculum=label,
-            seed=seed,
-            train={"A.Act1": 100 + seed, "A.Act2": 100},
-            test={"B.Act1": factor * (40 + seed)},
-        )
+    sweep = write_scored_sweep(
+        tmp_path / "sweep",
+        [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1, 2)],
+        lambda split, label, seed: (
+            {"A.Act1": 100 + seed, "A.Act2": 100},
+            {"B.Act1": (2.0 if label == "rgc" else 1.0) * (40 + seed)},
+        ),
+    )
     random = tmp_path / "random" / "toy-split"
     random.mkdir(parents=True)
     (random / "levels.csv").write_text(

@@ -9,7 +9,7 @@ import pytest
 
 from sonic_rgc.results import aggregate, load_sweep
 from sonic_rgc.results.claims import at_least_verdict, claims_markdown, comparable_verdict, paper_claims
-from sonic_rgc.results.testing import run_name, write_run, write_sweep
+from sonic_rgc.results.testing import write_scored_sweep
 
 
 @pytest.mark.parametrize(
@@ -42,18 +42,15 @@ def test_at_least_holds_only_when_the_whole_ci_clears_the_threshold(
 
 
 def claims_sweep(root: Path, test_factors: dict[str, float]) -> Path:
-    planned = [("toy-split", label, seed) for label in test_factors for seed in range(6)]
-    write_sweep(root, planned)
     rng = np.random.default_rng(1)
-    for split, label, seed in planned:
-        write_run(
-            root / "runs" / run_name(split, label, seed),
-            curriculum=label.split("-")[0],
-            seed=seed,
-            train={"A.Act1": float(100 * rng.lognormal(0, 0.05)), "A.Act2": 100.0},
-            test={"B.Act1": float(100 * test_factors[label] * rng.lognormal(0, 0.05))},
-        )
-    return root
+    return write_scored_sweep(
+        root,
+        [("toy-split", label, seed) for label in test_factors for seed in range(6)],
+        lambda split, label, seed: (
+            {"A.Act1": float(100 * rng.lognormal(0, 0.05)), "A.Act2": 100.0},
+            {"B.Act1": float(100 * test_factors[label] * rng.lognormal(0, 0.05))},
+        ),
+    )
 
 
 def test_the_claims_of_a_sweep_where_rgc_doubles_joint_and_epopt_on_held_out_levels(tmp_path: Path) -> None:

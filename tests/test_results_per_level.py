@@ -7,22 +7,18 @@ from pathlib import Path
 
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.per_level import per_level_markdown, per_level_rows, write_per_level_csv
-from sonic_rgc.results.testing import GAME, run_name, write_run, write_sweep
+from sonic_rgc.results.testing import GAME, write_scored_sweep
 
 
 def two_label_sweep(root: Path) -> Path:
-    planned = [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1)]
-    write_sweep(root, planned)
-    for split, label, seed in planned:
-        bonus = 100.0 if label == "rgc" else 0.0
-        write_run(
-            root / "runs" / run_name(split, label, seed),
-            curriculum=label,
-            seed=seed,
-            train={"A.Act1": 10.0 + seed, "A.Act2": 20.0},
-            test={"B.Act1": 1_000.0 * (seed + 1) + bonus},
-        )
-    return root
+    return write_scored_sweep(
+        root,
+        [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1)],
+        lambda split, label, seed: (
+            {"A.Act1": 10.0 + seed, "A.Act2": 20.0},
+            {"B.Act1": 1_000.0 * (seed + 1) + (100.0 if label == "rgc" else 0.0)},
+        ),
+    )
 
 
 def test_rows_average_agents_per_level_in_set_then_level_order(tmp_path: Path) -> None:

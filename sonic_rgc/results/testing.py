@@ -9,7 +9,7 @@ known answers.
 from __future__ import annotations
 
 import csv
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -128,3 +128,22 @@ def write_sweep(
     if status is not None:
         atomic_write_json(root / "status.json", {"runs": dict(status)})
     return entries
+
+
+Scores = tuple[Mapping[str, float], Mapping[str, float]]
+"""A run's (train, test) per-level mean returns."""
+
+
+def write_scored_sweep(
+    root: Path, planned: Sequence[tuple[str, str, int]], scores: Callable[[str, str, int], Scores]
+) -> Path:
+    """A sweep of finished runs: sweep.json planning ``planned`` and each run, whose (train, test)
+    returns are ``scores(split, label, seed)`` (the curriculum is the label's first word)."""
+    write_sweep(root, planned)
+    for split, label, seed in planned:
+        train, test = scores(split, label, seed)
+        write_run(
+            root / "runs" / run_name(split, label, seed),
+            curriculum=label.split("-")[0], seed=seed, split=split, train=train, test=test,
+        )  # fmt: skip
+    return root
