@@ -243,6 +243,9 @@ def test_commands_and_thread_counts(tmp_path: Path) -> None:
     ]  # fmt: skip
     assert "--force" in train_command(task, DiskState.EMPTY)
     assert train_command(task, DiskState.INTERRUPTED)[3:] == ["--resume", root]
+    restarting = RunTask(tmp_path / "sweep", plan, plan.runs[0], torch_threads=1, restart_interrupted=True)
+    assert train_command(restarting, DiskState.INTERRUPTED) == train_command(task, DiskState.EMPTY)
+    assert "--force" not in train_command(restarting, DiskState.NEW)
     job = eval_jobs(Path(root), 0)[1]
     assert eval_command(task, job)[3:] == [
         root,

@@ -45,6 +45,12 @@ def torch_threads(config: SweepConfig, plan: SweepPlan) -> int | None:
     return 1 if config.launcher == "ray" or config.max_parallel > 1 else None
 
 
+def make_tasks(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> list[RunTask]:
+    """The plan's runs as tasks, in launch order."""
+    threads = torch_threads(config, plan)
+    return [RunTask(sweep_dir, plan, run, threads, config.restart_interrupted) for run in plan.launch_order()]
+
+
 def describe(plan: SweepPlan, tasks: list[RunTask], store: ResultsStore | None = None) -> str:
     """The plan as text: each run's state on disk and the command it would start with (or, for a run
     the results store holds complete, that it would be restored from there)."""
@@ -73,7 +79,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     sweep_dir = Path(config.out_dir).resolve()
     if config.dry_run:
         plan = reconcile(read_plan(sweep_dir), build_plan(config), sweep_dir)
-        tasks = [RunTask(sweep_dir, plan, run, torch_threads(config, plan)) for run in plan.launch_order()]
+        tasks = make_tasks(config, sweep_dir, plan)
         print(describe(plan, tasks, ResultsStore(config.store) if config.store is not None else None))
         return SweepOutcome(sweep_dir, plan, [])
     plan = build_plan(config)  # a bad command creates nothing
@@ -83,8 +89,7 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
 
 
 def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepOutcome:
-    threads = torch_threads(config, plan)
-    tasks = [RunTask(sweep_dir, plan, run, threads) for run in plan.launch_order()]
+    tasks = make_tasks(config, sweep_dir, plan)
     ensure_dir(sweep_dir / "runs", "sweep directory")
     write_plan(sweep_dir, plan)
     store = ResultsStore(config.store) if config.store is not None else None

@@ -35,6 +35,8 @@ class RunTask:
     run: RunSpec
     torch_threads: int | None = None
     """--torch-threads for the trainer (and OMP_NUM_THREADS for evaluation); None: their defaults."""
+    restart_interrupted: bool = False
+    """Train an interrupted run afresh (--force) instead of resuming it (see SweepConfig)."""
 
 
 @dataclass(frozen=True)
@@ -92,15 +94,16 @@ class RunLog:
 
 
 def train_command(task: RunTask, state: DiskState) -> list[str]:
-    """train.py arguments: --resume for an interrupted run, else a fresh run (forced over a husk)."""
+    """train.py arguments: --resume for an interrupted run (unless the task restarts those), else a
+    fresh run (forced over a husk or a restarted run)."""
     root = task.run.root(task.sweep_dir)
     base = [sys.executable, "-m", "sonic_rgc.cli.train"]
-    if state is DiskState.INTERRUPTED:
+    if state is DiskState.INTERRUPTED and not task.restart_interrupted:
         return [*base, "--resume", str(root)]
     plan, run = task.plan, task.run
     cmd = [*base, "--split", run.split, *run.spec().train_args(), "--seed", str(run.seed)]
     cmd += ["--total-steps", str(plan.total_steps), "--run-dir", str(root)]
-    if state is DiskState.EMPTY:
+    if state in (DiskState.EMPTY, DiskState.INTERRUPTED):
         cmd.append("--force")
     if plan.curve_points:
         cmd += ["--checkpoint-interval-steps", str(plan.checkpoint_interval_steps)]

@@ -100,6 +100,11 @@ class SweepConfig:
     sweep goes, e.g. docs/results/NAME): each finished run's small files are exported there (no
     checkpoints, TensorBoard or replay), and the runs it holds complete are restored from it first,
     so the same command on a fresh machine trains only the rest. figure2.py reads it like a sweep."""
+    restart_interrupted: bool = False
+    """Start runs that were interrupted mid-training over (--force) instead of resuming them. A
+    resumed run continues from its newest checkpoint with an empty replay (the sweep does not save
+    replays) and fresh environment seeds, so it is not the run an uninterrupted one would have
+    been; comparisons that hold learning equal start such runs over."""
     dry_run: bool = False
     """Print the plan and each run's state on disk; train nothing, write nothing."""
 
