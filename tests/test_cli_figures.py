@@ -79,7 +79,7 @@ def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp
         [str(sweep), "--random-dir", str(tmp_path / "random"), "--out-dir", str(out), "--reps", "200"]
     )
     assert "| toy-split | train | 25.0 | 100.5 | 0.25 |" in (out / "figure2.md").read_text(encoding="utf-8")
-    assert "| B.Act1 | 41 | 82 | 10 |" in (out / "levels.md").read_text(encoding="utf-8")
+    assert "| B.Act1 | 41 | 82 | 10 |" in (out / "per_level.md").read_text(encoding="utf-8")
     claims = (out / "claims.md").read_text(encoding="utf-8")
     assert "RgC at least 1.15x Joint | 2.00 [" in claims and "holds: the CI lies above 1.15" in claims
     with pytest.raises(SystemExit) as exit_info:  # a split without its random-play evaluation

@@ -39,7 +39,7 @@ def test_rows_average_agents_per_level_in_set_then_level_order(tmp_path: Path) -
     assert "| B.Act1 | 1,500 | 1,600 | 7 |" in text
     assert "| A.Act2 | 20 | 20 | - |" in text
 
-    path = write_per_level_csv(rows, tmp_path / "levels.csv")
+    path = write_per_level_csv(rows, tmp_path / "per_level.csv")
     with open(path, newline="", encoding="utf-8") as fh:
         table = list(csv.DictReader(fh))
     assert {(r["level"], r["label"], r["mean_return"]) for r in table if r["set"] == "test"} == {

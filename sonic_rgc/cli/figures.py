@@ -44,7 +44,7 @@ class Figure2Args:
     sweep_dir: Annotated[Path, tyro.conf.Positional]
     """The sweep directory (with sweep.json), or a folder of run directories."""
     out_dir: Path | None = None
-    """Where figure2.csv/.md, figure2.png/.pdf, learning_curves.png/.pdf, levels.csv/.md and claims.md
+    """Where figure2.csv/.md, figure2.png/.pdf, learning_curves.png/.pdf, per_level.csv/.md and claims.md
     go (default SWEEP_DIR/figures)."""
     random_dir: Path | None = None
     """Random-play evaluations, one per split: RANDOM_DIR/<split>/levels.csv (evaluate.py RUN --levels all
@@ -109,8 +109,8 @@ def run_figure2(args: Figure2Args) -> list[Path]:
         write_csv(table.rows, out_dir / "figure2.csv"),
         write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes, random_table),
         *figure2(table.rows, out_dir / "figure2", results.labels, random_ratios(random_table)),
-        write_per_level_csv(levels, out_dir / "levels.csv"),
-        _write_text(out_dir / "levels.md", per_level_markdown(levels)),
+        write_per_level_csv(levels, out_dir / "per_level.csv"),
+        _write_text(out_dir / "per_level.md", per_level_markdown(levels)),
     ]
     if claims:
         written.append(_write_text(out_dir / "claims.md", claims_markdown(claims)))
