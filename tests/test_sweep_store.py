@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
+from sonic_rgc.errors import ConfigError
 from sonic_rgc.results.testing import write_run
-from sonic_rgc.sweep.spec import RunSpec
+from sonic_rgc.sweep.spec import RunSpec, SweepConfig, build_plan, read_plan
 from sonic_rgc.sweep.store import ResultsStore
 
 SPEC = RunSpec(name="toy-joint-s0", split="toy-split", curriculum="joint", options={}, label="joint", seed=0)
@@ -52,3 +55,23 @@ def test_restore_fills_a_fresh_or_half_trained_directory_and_leaves_a_finished_o
     finished_run(half, done=False)
     assert store.restore(half, SPEC) and (SPEC.root(half) / "DONE").exists()
     assert not store.restore(fresh, SPEC), "a finished run is left as it is"
+
+
+def test_the_stores_plan_keeps_the_runs_a_partial_command_leaves_out(tmp_path: Path) -> None:
+    store = ResultsStore(tmp_path / "store")
+    whole = build_plan(
+        SweepConfig(tmp_path / "sweep", splits=["sonic1-split1"], curricula=["joint", "rgc"], seeds=[0, 1])
+    )
+    store.save_plan(whole)
+    part = build_plan(
+        SweepConfig(tmp_path / "sweep", splits=["sonic1-split1"], curricula=["rgc"], seeds=[1, 2])
+    )
+    store.save_plan(part)
+    saved = read_plan(store.root)
+    assert saved is not None
+    assert {run.name for run in saved.runs} == {run.name for run in whole.runs} | {"sonic1-split1-rgc-s2"}
+    assert saved.seeds == [0, 1, 2] and saved.curricula == ["rgc", "joint"]
+    other = build_plan(SweepConfig(tmp_path / "sweep", splits=["sonic1-split1"], seeds=[0], total_steps=500))
+    with pytest.raises(ConfigError, match=r"holds another sweep .*'total_steps'"):
+        store.save_plan(other)
+    assert read_plan(store.root) == saved, "a refused plan changes nothing"

@@ -83,6 +83,8 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
         print(describe(plan, tasks, ResultsStore(config.store) if config.store is not None else None))
         return SweepOutcome(sweep_dir, plan, [])
     plan = build_plan(config)  # a bad command creates nothing
+    if config.store is not None:
+        ResultsStore(config.store).merged_plan(plan)  # nor does a store of another sweep
     ensure_dir(sweep_dir, "sweep directory")
     with DirLock(sweep_dir, "sweep directory"):
         return _run_locked(config, sweep_dir, reconcile(read_plan(sweep_dir), plan, sweep_dir))
@@ -94,7 +96,7 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
     write_plan(sweep_dir, plan)
     store = ResultsStore(config.store) if config.store is not None else None
     if store is not None:
-        store.save_plan(sweep_dir)
+        store.save_plan(plan)
         for run in plan.runs:
             if store.restore(sweep_dir, run):
                 tqdm.write(f"[sweep] {run.name}: restored from the store {store.root}", file=sys.stdout)

@@ -403,6 +403,30 @@ def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> Swee
     return plan
 
 
+def merge_plans(stored: SweepPlan | None, plan: SweepPlan, where: Path) -> SweepPlan:
+    """A results store's plan after ``plan`` runs on it: ``plan``'s runs, then the runs only ``stored``
+    planned (so a command that runs part of a sweep leaves the rest visible). Refused, with a
+    ConfigError, when the settings differ: the store holds another sweep's runs."""
+    if stored is None:
+        return plan
+    old, new = stored.to_dict(), plan.to_dict()
+    changed = [key for key in PLAN_SETTINGS if old[key] != new[key]]
+    if changed:
+        raise ConfigError(
+            f"the results store {where} holds another sweep (its settings {changed} differ from this "
+            "command's); give the store's own settings, or another --store"
+        )
+    names = {run.name for run in plan.runs}
+    runs = [*plan.runs, *(run for run in stored.runs if run.name not in names)]
+    return dataclasses.replace(
+        plan,
+        splits=list(dict.fromkeys([*plan.splits, *stored.splits])),
+        curricula=list(dict.fromkeys([*plan.curricula, *stored.curricula])),
+        seeds=sorted({*plan.seeds, *stored.seeds}),
+        runs=runs,
+    )
+
+
 def write_plan(sweep_dir: Path, plan: SweepPlan) -> None:
     """Save the plan as ``sweep.json`` (atomically)."""
     atomic_write_json(Path(sweep_dir) / SWEEP_JSON, plan.to_dict())

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from sonic_rgc.fsutil import atomic_write_with, ensure_dir
 from sonic_rgc.rundir import FINAL_LEVEL_SETS, EvalDir, RunDir
-from sonic_rgc.sweep.spec import SWEEP_JSON, RunSpec
+from sonic_rgc.sweep.spec import RunSpec, SweepPlan, merge_plans, read_plan, write_plan
 
 RUNS = "runs"
 """The store's folder of runs, as in a sweep directory."""
@@ -71,9 +71,15 @@ class ResultsStore:
         """Whether the store holds ``spec``'s run complete (a sweep would restore it, not train it)."""
         return is_complete(self.run(spec))
 
-    def save_plan(self, sweep_dir: Path) -> None:
-        """Copy the sweep's plan into the store (so the store can be read like a sweep)."""
-        _copy(sweep_dir / SWEEP_JSON, self.root / SWEEP_JSON)
+    def merged_plan(self, plan: SweepPlan) -> SweepPlan:
+        """The store's plan once ``plan`` is saved to it (see :func:`merge_plans`); a ConfigError
+        when the store holds another sweep's runs."""
+        return merge_plans(read_plan(self.root), plan, self.root)
+
+    def save_plan(self, plan: SweepPlan) -> None:
+        """Save ``plan`` into the store, merged with the runs it planned before (so the store can be
+        read like a sweep, and a command that runs part of it hides none of its runs)."""
+        write_plan(self.root, self.merged_plan(plan))
 
     def export(self, sweep_dir: Path, spec: RunSpec) -> bool:
         """Copy a finished run's small files into the store; False when the run is not finished."""
