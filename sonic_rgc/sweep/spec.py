@@ -405,8 +405,9 @@ def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> Swee
 
 def merge_plans(stored: SweepPlan | None, plan: SweepPlan, where: Path) -> SweepPlan:
     """A results store's plan after ``plan`` runs on it: ``plan``'s runs, then the runs only ``stored``
-    planned (so a command that runs part of a sweep leaves the rest visible). Refused, with a
-    ConfigError, when the settings differ: the store holds another sweep's runs."""
+    planned (so a command that runs part of a sweep leaves the rest visible; to drop planned runs
+    from a store, delete its sweep.json and run the sweep's command). Refused, with a ConfigError,
+    when the settings differ: the store holds another sweep's runs."""
     if stored is None:
         return plan
     old, new = stored.to_dict(), plan.to_dict()
