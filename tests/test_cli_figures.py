@@ -62,7 +62,7 @@ def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: P
 def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp_path: Path) -> None:
     sweep = write_scored_sweep(
         tmp_path / "sweep",
-        [("toy-split", label, seed) for label in ("joint", "rgc") for seed in (0, 1, 2)],
+        [("toy-split", label, seed) for label in ("joint", "rgc") for seed in range(5)],
         lambda split, label, seed: (
             {"A.Act1": 100 + seed, "A.Act2": 100},
             {"B.Act1": (2.0 if label == "rgc" else 1.0) * (40 + seed)},
@@ -78,8 +78,8 @@ def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp
     main_figure2(
         [str(sweep), "--random-dir", str(tmp_path / "random"), "--out-dir", str(out), "--reps", "200"]
     )
-    assert "| toy-split | train | 25.0 | 100.5 | 0.25 |" in (out / "figure2.md").read_text(encoding="utf-8")
-    assert "| B.Act1 | 41 | 82 | 10 |" in (out / "per_level.md").read_text(encoding="utf-8")
+    assert "| toy-split | train | 25.0 | 101.0 | 0.25 |" in (out / "figure2.md").read_text(encoding="utf-8")
+    assert "| B.Act1 | 42 | 84 | 10 |" in (out / "per_level.md").read_text(encoding="utf-8")
     claims = (out / "claims.md").read_text(encoding="utf-8")
     assert "RgC at least 1.15x Joint | 2.00 [" in claims and "holds: the CI lies above 1.15" in claims
     with pytest.raises(SystemExit) as exit_info:  # a split without its random-play evaluation

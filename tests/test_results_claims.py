@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sonic_rgc.results import aggregate, load_sweep
+from sonic_rgc.results import SweepResults, aggregate, load_sweep
 from sonic_rgc.results.claims import at_least_verdict, claims_markdown, comparable_verdict, paper_claims
 from sonic_rgc.results.testing import write_scored_sweep
 
@@ -69,6 +69,15 @@ def test_the_claims_of_a_sweep_where_rgc_doubles_joint_and_epopt_on_held_out_lev
     assert 1.8 < point < 2.2 and claims[1].measured.endswith("(n = 6 / 6)")
     text = claims_markdown(claims)
     assert text.count("\n") == 2 + 3 and "| toy-split | held-out levels: RgC above EPOpt" in text
+
+
+def test_too_few_agents_get_no_verdict(tmp_path: Path) -> None:
+    results = load_sweep(claims_sweep(tmp_path, {"joint": 1.0, "rgc": 2.0}))
+    few = SweepResults(results.root, tuple(r for r in results.runs if r.label == "joint" or r.seed < 4),
+                       results.missing, results.labels, results.from_sweep)  # fmt: skip
+    claims = paper_claims(few, aggregate(few, reps=200).rows, reps=200, seed=0)
+    assert {c.verdict for c in claims} == {"no verdict yet: fewer than 5 agents a side"}
+    assert claims[1].measured.endswith("(n = 4 / 6)")
 
 
 def test_no_claims_without_rgc_and_none_against_epopt_without_it(tmp_path: Path) -> None:

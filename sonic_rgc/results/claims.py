@@ -19,6 +19,9 @@ from sonic_rgc.seeding import derive_seed
 RGC_LABEL = "rgc"
 HELD_OUT_GAIN = 1.15
 """The paper's smallest held-out gain of RgC over Joint ("at least a 15% improvement")."""
+MIN_AGENTS = 5
+"""Fewest agents per side for a verdict: with one agent the bootstrap resamples that agent alone, so
+the interval shows the other side's spread only, and with two to four it takes a handful of values."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,14 @@ def paper_claims(
         epopt_label = next((label for label in results.labels if label.startswith("epopt")), None)
     by_key = {(r.game, r.split, r.level_set, r.label): r for r in rows}
     claims: list[Claim] = []
+
+    def judged(verdict: str, n: int, n_base: int) -> str:
+        return (
+            verdict
+            if min(n, n_base) >= MIN_AGENTS
+            else f"no verdict yet: fewer than {MIN_AGENTS} agents a side"
+        )
+
     for game, split in dict.fromkeys((r.game, r.split) for r in rows):
         train = by_key.get((game, split, "train", RGC_LABEL))
         test = by_key.get((game, split, "test", RGC_LABEL))
@@ -74,15 +85,16 @@ def paper_claims(
                 Claim(
                     game, split, "training levels: RgC comparable to Joint",
                     _ratio(train.mean_ratio, train.ci_low, train.ci_high, train.n_agents, train.n_joint),
-                    comparable_verdict(train.ci_low, train.ci_high),
+                    judged(comparable_verdict(train.ci_low, train.ci_high), train.n_agents, train.n_joint),
                 )
             )  # fmt: skip
         if test is not None:
+            held_out = at_least_verdict(test.ci_low, test.ci_high, HELD_OUT_GAIN, "Joint")
             claims.append(
                 Claim(
                     game, split, f"held-out levels: RgC at least {HELD_OUT_GAIN:g}x Joint",
                     _ratio(test.mean_ratio, test.ci_low, test.ci_high, test.n_agents, test.n_joint),
-                    at_least_verdict(test.ci_low, test.ci_high, HELD_OUT_GAIN, "Joint"),
+                    judged(held_out, test.n_agents, test.n_joint),
                 )
             )  # fmt: skip
         against_epopt = _rgc_over(results, game, split, epopt_label, reps=reps, seed=seed)
@@ -92,7 +104,7 @@ def paper_claims(
                 Claim(
                     game, split, f"held-out levels: RgC above EPOpt ({epopt_label})",
                     _ratio(point, low, high, n, n_base),
-                    at_least_verdict(low, high, 1.0, "EPOpt"),
+                    judged(at_least_verdict(low, high, 1.0, "EPOpt"), n, n_base),
                 )
             )  # fmt: skip
     return claims
