@@ -33,6 +33,7 @@ from sonic_rgc.results.learning import (
 )
 from sonic_rgc.results.per_level import per_level_markdown, per_level_rows, write_per_level_csv
 from sonic_rgc.results.random_play import random_markdown, random_ratios, random_rows, read_random_dir
+from sonic_rgc.results.scoreless import scoreless_markdown, scoreless_rows
 from sonic_rgc.results.tables import missing_markdown
 from sonic_rgc.rundir import FIGURE_FORMATS, EvalDir, RunDir
 
@@ -104,10 +105,19 @@ def run_figure2(args: Figure2Args) -> list[Path]:
     random_table = random_rows(table.rows, random) if random is not None else []
     levels = per_level_rows(results, random)
     claims = paper_claims(results, table.rows, reps=args.reps, seed=args.seed)
+    scoreless = scoreless_rows(results, args.random_dir)
+    sections = [
+        *([("Random play on the same levels", random_markdown(random_table))] if random_table else []),
+        *(
+            [("Final evaluation episodes that earn nothing", scoreless_markdown(scoreless))]
+            if scoreless
+            else []
+        ),
+    ]
     ensure_dir(out_dir, "--out-dir")  # one line, not a traceback from deep inside the first write
     written = [
         write_csv(table.rows, out_dir / "figure2.csv"),
-        write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes, random_table),
+        write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes, sections),
         *figure2(table.rows, out_dir / "figure2", results.labels, random_ratios(random_table)),
         write_per_level_csv(levels, out_dir / "per_level.csv"),
         _write_text(out_dir / "per_level.md", per_level_markdown(levels)),
@@ -119,8 +129,8 @@ def run_figure2(args: Figure2Args) -> list[Path]:
         results, out_dir / "learning_curves", reps=args.reps, seed=args.seed, random=random_means
     )
     print(markdown(table.rows), end="")
-    if random_table:
-        print("\nrandom play on the same levels:\n" + random_markdown(random_table), end="")
+    for title, body in sections:
+        print(f"\n{title}:\n{body}", end="")
     if claims:
         print("\nthe paper's claims:\n" + claims_markdown(claims), end="")
     if results.missing:

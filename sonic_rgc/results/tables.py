@@ -11,7 +11,6 @@ from pathlib import Path
 from sonic_rgc.fsutil import atomic_open, atomic_write_text
 from sonic_rgc.results.aggregate import Estimate
 from sonic_rgc.results.load import MissingRun
-from sonic_rgc.results.random_play import RandomRow, random_markdown
 
 CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
 """Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
@@ -98,13 +97,13 @@ def write_markdown(
     path: str | Path,
     missing: Sequence[MissingRun] = (),
     notes: Sequence[str] = (),
-    random: Sequence[RandomRow] = (),
+    sections: Sequence[tuple[str, str]] = (),
 ) -> Path:
-    """Write the Markdown table, then random play, the missing runs and notes (if any), to ``path``
-    atomically."""
+    """Write the Markdown table, then the (title, Markdown) ``sections``, the missing runs and the
+    notes (if any), to ``path`` atomically."""
     text = markdown(rows)
-    if random:
-        text += f"\nRandom play on the same levels:\n\n{random_markdown(random)}"
+    for title, body in sections:
+        text += f"\n{title}:\n\n{body}"
     if missing:
         text += f"\nRuns with missing results ({len(missing)}):\n\n{missing_markdown(missing)}"
     if notes:
