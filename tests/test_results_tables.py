@@ -1,4 +1,4 @@
-"""The Figure 2 table's missing-runs list: failures one per line, runs not started grouped per cell."""
+"""The Figure 2 table's missing-runs list: failures one per line, runs not here yet grouped per cell."""
 
 from __future__ import annotations
 
@@ -16,6 +16,6 @@ def test_runs_not_started_are_grouped_per_cell_with_their_seeds() -> None:
     assert text.splitlines() == [
         "- s1-rgc-s3 [failed]: missing the run directory (error: boom)",
         "- s1-joint-s0: missing eval/final-test/levels.csv",
-        "- s1 rgc: 4 planned runs not started (seeds 0-2, 5)",
+        "- s1 rgc: 4 planned runs not here yet (seeds 0-2, 5)",
     ]
     assert missing_markdown([]) == ""

@@ -75,7 +75,7 @@ def missing_markdown(missing: Sequence[MissingRun]) -> str:
     for m in waiting:
         cells.setdefault((m.split, m.label), []).append(m.seed)
     for (split, label), seeds in cells.items():
-        text += f"- {split} {label}: {len(seeds)} planned runs not started (seeds {_seed_ranges(seeds)})\n"
+        text += f"- {split} {label}: {len(seeds)} planned runs not here yet (seeds {_seed_ranges(seeds)})\n"
     return text
 
 
