@@ -377,6 +377,12 @@ def read_plan(sweep_dir: Path) -> SweepPlan | None:
     return plan_from_dict(data)
 
 
+def changed_settings(old: SweepPlan, new: SweepPlan) -> list[str]:
+    """The PLAN_SETTINGS in which ``new`` differs from ``old`` (runs that differ there are not comparable)."""
+    old_dict, new_dict = old.to_dict(), new.to_dict()
+    return [key for key in PLAN_SETTINGS if old_dict[key] != new_dict[key]]
+
+
 def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> SweepPlan:
     """The plan to run in ``sweep_dir``: ``plan`` when it continues or extends ``saved``, else an error.
 
@@ -387,8 +393,7 @@ def reconcile(saved: SweepPlan | None, plan: SweepPlan, sweep_dir: Path) -> Swee
     """
     if saved is None:
         return plan
-    old, new = saved.to_dict(), plan.to_dict()
-    changed = [key for key in PLAN_SETTINGS if old[key] != new[key]]
+    changed = changed_settings(saved, plan)
     new_runs = {run.name: run for run in plan.runs}
     dropped = [
         run.name for run in saved.runs if new_runs.get(run.name) != run and run.root(sweep_dir).exists()
@@ -410,8 +415,7 @@ def merge_plans(stored: SweepPlan | None, plan: SweepPlan, where: Path) -> Sweep
     when the settings differ: the store holds another sweep's runs."""
     if stored is None:
         return plan
-    old, new = stored.to_dict(), plan.to_dict()
-    changed = [key for key in PLAN_SETTINGS if old[key] != new[key]]
+    changed = changed_settings(stored, plan)
     if changed:
         raise ConfigError(
             f"the results store {where} holds another sweep (its settings {changed} differ from this "
