@@ -24,6 +24,9 @@ JOINT_LABEL = "joint"
 
 _VERSION_SUFFIX = re.compile(r"-v\d+$")
 
+NO_RUN_DIRECTORY = "the run directory"
+"""What a planned run lacks when its directory does not exist (it never started, or not here)."""
+
 
 @dataclass(frozen=True)
 class RunResult:
@@ -223,7 +226,7 @@ def read_run(
     """
     run = RunDir(run_dir)
     if not run.config.exists():
-        return None, ["the run directory" if not run_dir.exists() else f"{CONFIG} (training never started)"]
+        return None, [NO_RUN_DIRECTORY if not run_dir.exists() else f"{CONFIG} (training never started)"]
     if not run.split.exists():
         return None, [run.split.name]
     config = _read_json(run.config)

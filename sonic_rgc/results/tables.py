@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sonic_rgc.fsutil import atomic_open, atomic_write_text
 from sonic_rgc.results.aggregate import Estimate
-from sonic_rgc.results.load import MissingRun
+from sonic_rgc.results.load import NO_RUN_DIRECTORY, MissingRun
 
 CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
 """Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
@@ -62,14 +62,10 @@ def _updates(row: Estimate) -> str:
     return f"{row.updates_min:,}-{row.updates_max:,}"
 
 
-NOT_STARTED = ("the run directory",)
-"""What a planned run that was never started (no state, no directory) is missing."""
-
-
 def missing_markdown(missing: Sequence[MissingRun]) -> str:
     """A Markdown list of the runs whose results are missing (empty string when none are); runs
     planned but never started share one line, so a sweep in parts stays readable."""
-    waiting = [m for m in missing if m.missing == NOT_STARTED and m.state is None]
+    waiting = [m for m in missing if m.missing == (NO_RUN_DIRECTORY,) and m.state is None]
     text = "".join(f"- {m.describe()}\n" for m in missing if m not in waiting)
     cells: dict[tuple[str, str], list[int | None]] = {}
     for m in waiting:
