@@ -159,7 +159,6 @@ def aggregate(
             f"no run under {results.root} is labelled {JOINT_LABEL!r} with results, so nothing can be "
             "normalised (Joint = 1.0); add the joint curriculum to the sweep"
         )
-    order = {label: i for i, label in enumerate(results.labels)}
     rows: list[Estimate] = []
     notes: list[str] = []
     for (game, split, level_set), by_label in sorted(groups.items(), key=lambda kv: _group_order(kv[0])):
@@ -178,7 +177,7 @@ def aggregate(
         level_ok = bool(np.all(joint.mean(axis=0) > 0))
         if not level_ok:
             notes.append(f"{where}: Joint's mean return is <= 0 on some level, so the IQM is undefined")
-        for label in sorted(by_label, key=lambda lbl: (order.get(lbl, len(order)), lbl)):
+        for label in sorted(by_label, key=results.label_rank):
             runs = [r for r in by_label[label] if sorted(r.returns[level_set]) == levels]
             if len(runs) < len(by_label[label]):
                 notes.append(f"{where} {label}: runs evaluated on other levels than Joint's left out")

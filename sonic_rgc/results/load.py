@@ -96,6 +96,11 @@ class SweepResults:
     from_sweep: bool
     """True when read from a sweep.json; False for a plain folder of run directories."""
 
+    def label_rank(self, label: str) -> tuple[int, str]:
+        """Sort key of a label: its place in ``labels``, labels not there after them by name."""
+        rank = self.labels.index(label) if label in self.labels else len(self.labels)
+        return rank, label
+
 
 def split_stem(split: str) -> str:
     """A split's short name: ``sonic1-split1`` for ``sonic1-split1`` and for ``path/sonic1-split1.csv``."""

@@ -48,12 +48,11 @@ def per_level_rows(results: SweepResults, random: RandomReturns | None = None) -
         for level_set, levels in sets.items()
         for level, value in levels.items()
     }
-    order = {label: i for i, label in enumerate(results.labels)}
     rows = []
     for (game, split, level_set, level), by_label in sorted(
         cells.items(), key=lambda kv: (kv[0][0], kv[0][1], FINAL_LEVEL_SETS.index(kv[0][2]), kv[0][3])
     ):
-        labels = sorted(by_label, key=lambda lbl: (order.get(lbl, len(order)), lbl))
+        labels = sorted(by_label, key=results.label_rank)
         rows.append(
             LevelRow(
                 game=game,

@@ -65,16 +65,10 @@ def scoreless_rows(results: SweepResults, random_dir: Path | None = None) -> lis
             path = EvalDir(Path(random_dir) / split).episodes_csv
             if path.is_file():
                 random[split] = scoreless_shares(path)
-    order = {label: i for i, label in enumerate(results.labels)}
     rows = []
     for (game, split, level_set, label), values in sorted(
         shares.items(),
-        key=lambda kv: (
-            kv[0][0],
-            kv[0][1],
-            FINAL_LEVEL_SETS.index(kv[0][2]),
-            order.get(kv[0][3], len(order)),
-        ),
+        key=lambda kv: (kv[0][0], kv[0][1], FINAL_LEVEL_SETS.index(kv[0][2]), results.label_rank(kv[0][3])),
     ):
         rows.append(
             ScorelessRow(
