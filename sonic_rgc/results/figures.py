@@ -176,11 +176,12 @@ def played_windows(runs: Sequence[RunResult], windows: int) -> list[tuple[float,
         for run in runs
         if run.total_steps is not None and RunDir(run.path).episodes.is_file()
     ]
+    total_steps = max((total for total, _ in per_run), default=0)
     points = []
     for k in range(windows):
         values = np.array([w[k] for _, w in per_run if w[k] is not None], dtype=float)
         if len(values):
-            points.append((max(total for total, _ in per_run) * (k + 1) / windows, values))
+            points.append((total_steps * (k + 1) / windows, values))
     return points
 
 
