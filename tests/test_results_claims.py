@@ -15,12 +15,17 @@ from sonic_rgc.results.testing import write_scored_sweep
 @pytest.mark.parametrize(
     ("low", "high", "verdict"),
     [
-        (0.8, 1.2, "holds: the CI includes 1"),
-        (0.6, 0.9, "does not hold: RgC below Joint"),
+        (0.9, 1.2, "holds: the CI lies above 0.85"),
+        (0.85, 0.95, "holds: the CI lies above 0.85"),
         (1.1, 1.4, "holds, and more: RgC above Joint"),
+        (0.5, 0.8, "does not hold: the CI lies below 0.85"),
+        (0.19, 1.22, "not resolved: the CI reaches below 0.85"),
+        (0.7, 0.95, "not resolved: the CI reaches below 0.85; RgC below Joint"),
     ],
 )
-def test_comparable_means_the_ci_includes_one(low: float, high: float, verdict: str) -> None:
+def test_comparable_means_the_whole_ci_lies_above_85_percent_of_joint(
+    low: float, high: float, verdict: str
+) -> None:
     assert comparable_verdict(low, high) == verdict
 
 
@@ -62,7 +67,7 @@ def test_the_claims_of_a_sweep_where_rgc_doubles_joint_and_epopt_on_held_out_lev
         "held-out levels: RgC at least 1.15x Joint",
         "held-out levels: RgC above EPOpt (epopt-epsilon0.2)",
     ]
-    assert claims[0].verdict == "holds: the CI includes 1"
+    assert claims[0].verdict == "holds: the CI lies above 0.85"
     assert claims[1].verdict == "holds: the CI lies above 1.15"
     assert claims[2].verdict == "holds: the CI lies above 1"
     point = float(claims[1].measured.split()[0])

@@ -5,6 +5,10 @@ training levels; on the held-out levels RgC is at least 15% above Joint; and RgC
 baselines (Joint and EPOpt) on the held-out levels. A verdict reads the interval, never the point
 alone: a claim about a ratio holds when the whole CI is on its side of the threshold, fails when the
 whole CI is on the other side, and is not resolved when the CI spans the threshold.
+
+"Comparable" is read as non-inferiority within the paper's own 15%: a CI that merely includes 1
+says nothing when it is wide (0.2 to 1.2 includes 1 and also a fivefold loss), so the claim holds
+only when the whole CI lies above 1 - 15%.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from sonic_rgc.seeding import derive_seed
 RGC_LABEL = "rgc"
 HELD_OUT_GAIN = 1.15
 """The paper's smallest held-out gain of RgC over Joint ("at least a 15% improvement")."""
+COMPARABLE_MARGIN = 0.15
+"""How far below Joint RgC's training-level ratio may reach and still be "comparable" (the paper's 15%)."""
 MIN_AGENTS = 5
 """Fewest agents per side for a verdict: with one agent the bootstrap resamples that agent alone, so
 the interval shows the other side's spread only, and with two to four it takes a handful of values."""
@@ -40,13 +46,17 @@ def _ratio(point: float, low: float, high: float, n: int, n_base: int) -> str:
     return f"{point:.2f} [{low:.2f}, {high:.2f}] (n = {n} / {n_base})"
 
 
-def comparable_verdict(low: float, high: float) -> str:
-    """ "Comparable": the CI of the ratio includes 1."""
-    if high < 1.0:
-        return "does not hold: RgC below Joint"
+def comparable_verdict(low: float, high: float, margin: float = COMPARABLE_MARGIN) -> str:
+    """ "Comparable": the CI of the ratio lies above ``1 - margin`` (RgC at most ``margin`` below Joint)."""
+    floor = 1.0 - margin
     if low > 1.0:
         return "holds, and more: RgC above Joint"
-    return "holds: the CI includes 1"
+    if low >= floor:
+        return f"holds: the CI lies above {floor:g}"
+    if high < floor:
+        return f"does not hold: the CI lies below {floor:g}"
+    side = "; RgC below Joint" if high < 1.0 else ""
+    return f"not resolved: the CI reaches below {floor:g}{side}"
 
 
 def at_least_verdict(low: float, high: float, threshold: float, other: str) -> str:
