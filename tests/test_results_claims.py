@@ -18,9 +18,9 @@ from sonic_rgc.results.testing import write_scored_sweep
         (0.9, 1.2, "holds: the CI lies above 0.85"),
         (0.85, 0.95, "holds: the CI lies above 0.85"),
         (1.1, 1.4, "holds, and more: RgC above Joint"),
-        (0.5, 0.8, "does not hold: the CI lies below 0.85"),
-        (0.19, 1.22, "not resolved: the CI reaches below 0.85"),
-        (0.7, 0.95, "not resolved: the CI reaches below 0.85; RgC below Joint"),
+        (0.5, 0.8, "does not hold: the CI lies below 0.85, and RgC is below Joint"),
+        (0.19, 1.22, "not resolved: the CI spans 0.85"),
+        (0.7, 0.95, "not resolved: the CI spans 0.85; RgC below Joint"),
     ],
 )
 def test_comparable_means_the_whole_ci_lies_above_85_percent_of_joint(

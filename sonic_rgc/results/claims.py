@@ -48,15 +48,9 @@ def _ratio(point: float, low: float, high: float, n: int, n_base: int) -> str:
 
 def comparable_verdict(low: float, high: float, margin: float = COMPARABLE_MARGIN) -> str:
     """ "Comparable": the CI of the ratio lies above ``1 - margin`` (RgC at most ``margin`` below Joint)."""
-    floor = 1.0 - margin
     if low > 1.0:
         return "holds, and more: RgC above Joint"
-    if low >= floor:
-        return f"holds: the CI lies above {floor:g}"
-    if high < floor:
-        return f"does not hold: the CI lies below {floor:g}"
-    side = "; RgC below Joint" if high < 1.0 else ""
-    return f"not resolved: the CI reaches below {floor:g}{side}"
+    return at_least_verdict(low, high, 1.0 - margin, "Joint")
 
 
 def at_least_verdict(low: float, high: float, threshold: float, other: str) -> str:
