@@ -3,7 +3,7 @@
 Prints, for the contest network at batch 32: updates/s of the full learn step (noisy layers, PER
 sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
 without noisy layers and without replay (kept below), the replay's sample + priority-update time and
-its share of the update, the achieved GFLOP/s against large fp32 and bf16 matrix products measured
+its share of the update, the achieved GFLOP/s against fp32 and bf16 matrix products (up to 2048^3) measured
 in the same run, each performance switch flipped from its default (channels_last on, bf16 autocast
 off), torch.compile of the networks (``--compile-modes``; ``reduce-overhead`` replays them as CUDA
 graphs) and the cpu preset's rate. ``--device cuda`` runs it all on the GPU, the replay staying on
@@ -135,17 +135,34 @@ def interleaved_seconds(fns: list[Callable[[], object]], iters: int, warmup: int
     return [float(np.median(t)) for t in times]
 
 
+MATMUL_SIZES = (256, 512, 1024, 2048)
+
+
 def matmul_gflops(
-    dtype: torch.dtype, size: int = 2048, iters: int = 5, device: str | torch.device = "cpu"
-) -> float:
-    """Achieved GFLOP/s of a size x size matrix product in ``dtype`` (waiting for the GPU's result)."""
-    a, b = torch.randn(size, size).to(device, dtype), torch.randn(size, size).to(device, dtype)
+    dtype: torch.dtype,
+    sizes: tuple[int, ...] = MATMUL_SIZES,
+    grow_below_s: float = 0.05,
+    iters: int = 5,
+    device: str | torch.device = "cpu",
+) -> tuple[float, int]:
+    """Achieved GFLOP/s of a square matrix product in ``dtype`` (waiting for the GPU's result), and
+    the side it was measured at.
 
-    def product() -> None:
-        a @ b
-        synchronize(device)
+    The side grows through ``sizes`` while one product takes under ``grow_below_s``: a GPU or a CPU
+    with native bf16 kernels reaches the largest size, but a CPU that emulates bf16 (about 1 GFLOP/s
+    on this project's 2-core machines, a minute per 2048^3 product) stops where a product is still
+    cheap instead of spending minutes on the probe.
+    """
+    for size in sizes:
+        a, b = torch.randn(size, size).to(device, dtype), torch.randn(size, size).to(device, dtype)
 
-    return 2 * size**3 / seconds_per_call(product, iters) / 1e9
+        def product(a: torch.Tensor = a, b: torch.Tensor = b) -> None:
+            a @ b
+            synchronize(device)
+
+        if size == sizes[-1] or seconds_per_call(product, iters=1, warmup=1) >= grow_below_s:
+            return 2 * size**3 / seconds_per_call(product, iters, warmup=0) / 1e9, size
+    raise ValueError("matmul_gflops needs at least one size")
 
 
 def synchronize(device: str | torch.device) -> None:
@@ -194,9 +211,12 @@ def main(argv: list[str] | None = None) -> None:
         f"median of {args.iters} calls"
     )
 
-    fp32_peak = matmul_gflops(torch.float32, device=device)
-    bf16_peak = matmul_gflops(torch.bfloat16, device=device)
-    print(f"matmul 2048^3: fp32 {fp32_peak:.0f} GFLOP/s, bf16 {bf16_peak:.0f} GFLOP/s")
+    fp32_peak, fp32_size = matmul_gflops(torch.float32, device=device)
+    bf16_peak, bf16_size = matmul_gflops(torch.bfloat16, device=device)
+    print(
+        f"matmul: fp32 {fp32_peak:.0f} GFLOP/s at {fp32_size}^3, "
+        f"bf16 {bf16_peak:.0f} GFLOP/s at {bf16_size}^3"
+    )
 
     plain = plain_update_fn(device)
     agent = filled_agent(contest, device=device)
