@@ -3,11 +3,11 @@
 Prints, for the contest network at batch 32: updates/s of the full learn step (noisy layers, PER
 sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
 without noisy layers and without replay (kept below), the replay's sample + priority-update time and
-its share of the update, the achieved GFLOP/s against fp32 and bf16 matrix products (up to 2048^3) measured
-in the same run, each performance switch flipped from its default (channels_last on, bf16 autocast
-off), torch.compile of the networks (``--compile-modes``; ``reduce-overhead`` replays them as CUDA
-graphs) and the cpu preset's rate. ``--device cuda`` runs it all on the GPU, the replay staying on
-the host as in training.
+its share of the update, the achieved GFLOP/s against fp32 and bf16 matrix products (up to 2048^3)
+measured in the same run, each performance switch flipped from its default (channels_last on, bf16
+autocast off), torch.compile of the networks (``--compile-modes``; ``reduce-overhead`` replays
+them as CUDA graphs) and the cpu preset's rate. ``--device cuda`` runs it all on the GPU, the
+replay staying on the host as in training.
 """
 
 from __future__ import annotations
