@@ -12,7 +12,8 @@ Layout::
 
     config.json        the resolved TrainConfig (what --resume reads back)
     split.csv          the split the run trained on (a copy, so the run stays self-describing)
-    metadata.json      backend and why, device, package versions, git commit, machine, learning counters
+    metadata.json      backend and why, device, package versions, git commit, machine and CPU model,
+                       learning counters
     episodes.csv       one row per finished episode (EPISODE_COLUMNS)
     curriculum.csv     the curriculum's sampling probabilities per level over training (CURRICULUM_COLUMNS)
     tb/                TensorBoard event files

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import platform
 import socket
 import subprocess
@@ -53,6 +54,21 @@ def git_commit(repo: Path | None = None) -> dict[str, Any]:
         return {"commit": None, "dirty": None}
 
 
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The processor's name, so that a sweep spread over machines says which agent ran where.
+
+    Runs on different CPUs are not bit-identical and differ in speed; ``platform.processor()`` is
+    empty on most Linux machines, so the name comes from ``/proc/cpuinfo`` where it exists."""
+    try:
+        for line in cpuinfo.read_text(errors="replace").splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def run_metadata(**extra: Any) -> dict[str, Any]:
     """Versions, commit, machine and time, plus the caller's fields (backend, device, ...)."""
     return {
@@ -61,6 +77,8 @@ def run_metadata(**extra: Any) -> dict[str, Any]:
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "machine": platform.machine(),
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
         "hostname": socket.gethostname(),
         "packages": package_versions(),
         "git": git_commit(),
