@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -20,6 +21,8 @@ import pytest
 import torch
 
 from sonic_rgc.fsutil import LOCK_FILE
+from sonic_rgc.sweep.local import launch_local
+from sonic_rgc.sweep.runner import RunResult
 
 REPO = Path(__file__).resolve().parents[1]
 SWEEP = [sys.executable, str(REPO / "scripts" / "sweep.py")]
@@ -97,7 +100,7 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
         "seed": 0,
     }
     status = json.loads((sweep_dir / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
     for name in names:
         run_dir = sweep_dir / "runs" / name
         check_done_run(run_dir, 200)
@@ -109,6 +112,7 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
         assert [r["set"] for r in curve] == ["test"]
         assert "sonic_rgc.cli.evaluate" in (run_dir / "sweep.log").read_text()
         assert status["runs"][name]["state"] == "done" and status["runs"][name]["seconds"] > 0
+        assert status["runs"][name]["started"], "status.json says when the sweep started the run"
         assert f"{name}: done" in result.stdout
     logs = {name: (sweep_dir / "runs" / name / "sweep.log").read_text() for name in names}
 
@@ -133,9 +137,10 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None
     assert "1 of 2 runs failed: two-rgc-s0" in result.stderr and "Traceback" not in result.stderr
     assert "two-rgc-s0: failed" in result.stdout
     status = json.loads((tmp_path / "sweep" / "status.json").read_text())
-    assert status["counts"] == {"done": 1, "failed": 1, "pending": 0}
+    assert status["counts"] == {"done": 1, "failed": 1, "running": 0, "pending": 0}
     failed = status["runs"]["two-rgc-s0"]
     assert failed["state"] == "failed" and "corrupt" in failed["error"] and "--resume" in failed["error"]
+    assert failed["started"]
     assert "corrupt" in (broken / "sweep.log").read_text()
     check_done_run(tmp_path / "sweep" / "runs" / "two-joint-s0", 200)
 
@@ -167,17 +172,21 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
                 break
             time.sleep(0.05)
         assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        in_flight = json.loads((sweep_dir / "status.json").read_text())
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     interrupted = [r for r in runs if (r / "config.json").exists() and not (r / "DONE").exists()]
     assert interrupted, "no run was interrupted"
+    for run_dir in interrupted:
+        assert in_flight["runs"][run_dir.name]["state"] == "running", in_flight
+        assert in_flight["runs"][run_dir.name]["started"]
     time.sleep(0.5)  # let the killed env workers go
 
     result = run(cmd)
     assert result.returncode == 0, result.stdout + result.stderr
     status = json.loads((tmp_path / "sweep" / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
     for run_dir in runs:
         check_done_run(run_dir, 400)
     for run_dir in interrupted:
@@ -224,3 +233,32 @@ def test_a_sweep_resumes_from_its_results_store_alone(tmp_path: Path) -> None:
                   str(tmp_path / "fig")])  # fmt: skip
     assert figure.returncode == 0, figure.stdout + figure.stderr
     assert "rgc" in (tmp_path / "fig" / "figure2.md").read_text()
+
+
+def test_the_local_launcher_reports_each_task_as_it_gets_a_slot() -> None:
+    events: list[tuple[str, str]] = []
+    lock = threading.Lock()
+
+    def record(kind: str, name: str) -> None:
+        with lock:
+            events.append((kind, name))
+
+    def execute(name: str) -> RunResult:
+        record("execute", name)
+        time.sleep(0.05)
+        record("executed", name)
+        return RunResult(name, "done", 0.05)
+
+    launch_local(
+        ["a", "b", "c"],
+        2,
+        lambda result: record("end", result.name),
+        execute,
+        on_start=lambda name: record("start", name),
+    )
+    for name in "abc":
+        assert events.index(("start", name)) < events.index(("execute", name)) < events.index(("end", name))
+    in_flight = 0
+    for kind, _ in events:
+        in_flight += {"start": 1, "executed": -1}.get(kind, 0)
+        assert in_flight <= 2, f"a task was reported started before a slot was free: {events}"

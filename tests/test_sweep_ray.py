@@ -112,7 +112,7 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
     exposed = sorted((name, address) for name, address in sockets if not is_loopback(address))
     assert not exposed, f"the local Ray cluster listens beyond the loopback interface: {exposed}"
     status = json.loads((sweep_dir / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
     assert [r["name"] for r in json.loads((sweep_dir / "sweep.json").read_text())["runs"]] == list(
         status["runs"]
     )
@@ -122,7 +122,43 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
         final = torch.load(run_dir / "checkpoints" / "final.pt", weights_only=True)
         assert final["counters"]["train_steps"] == 200
         assert json.loads((run_dir / "config.json").read_text())["torch_threads"] == 1
+        assert status["runs"][name]["started"], "the driver marks a run running as it hands it to Ray"
         for level_set in ("train", "test"):
             levels = rows(run_dir / "eval" / f"final-{level_set}" / "levels.csv")
             assert [r["set"] for r in levels] == [level_set]
         assert f"{name}: done" in result.stdout
+
+
+WINDOW_SCRIPT = """
+import json, sys, time
+from sonic_rgc.sweep.ray_launcher import launch_ray
+from sonic_rgc.sweep.runner import RunResult
+
+def execute(name):
+    time.sleep(1.0)
+    return RunResult(name, "done", 1.0)
+
+events = []
+launch_ray(["a", "b", "c"], address=None, max_parallel=int(sys.argv[1]), cpus_per_run=1, gpus_per_run=0.0,
+           on_result=lambda result: events.append(("end", result.name)), execute=execute,
+           name=lambda name: name, on_start=lambda name: events.append(("start", name)))
+print(json.dumps(events))
+"""
+
+
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time
+@pytest.mark.slow
+def test_a_local_cluster_gets_at_most_max_parallel_tasks_and_each_is_reported_as_it_starts() -> None:
+    pytest.importorskip("ray", reason="the Ray launcher needs Ray: pip install -e .[ray] (CI installs it)")
+    result = subprocess.run(
+        [sys.executable, "-c", WINDOW_SCRIPT, "2"], capture_output=True, text=True, timeout=300, env=ENV
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    events = [tuple(event) for event in json.loads(result.stdout.splitlines()[-1])]
+    assert events[:2] == [("start", "a"), ("start", "b")]
+    assert sorted(events) == sorted([(kind, name) for name in "abc" for kind in ("start", "end")])
+    in_flight = 0
+    for kind, _ in events:
+        in_flight += 1 if kind == "start" else -1
+        assert 0 <= in_flight <= 2, f"more tasks than slots were handed to the cluster: {events}"
+    assert events.index(("start", "c")) > min(events.index(("end", "a")), events.index(("end", "b")))

@@ -18,7 +18,7 @@ from sonic_rgc.fsutil import DirLock, ensure_dir
 from sonic_rgc.rundir import RunDir
 from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
-from sonic_rgc.sweep.status import DiskState, RunStatus, StatusFile, disk_state
+from sonic_rgc.sweep.status import DiskState, StatusFile, disk_state
 from sonic_rgc.sweep.store import ResultsStore
 
 
@@ -107,12 +107,15 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
     logs = {run.name: RunDir(run.root(sweep_dir)).sweep_log for run in plan.runs}
     bar = tqdm(total=len(tasks), desc="sweep", unit="run", file=sys.stderr, disable=not sys.stderr.isatty())
 
+    def on_start(task: RunTask) -> None:
+        status.start(task.run.name)
+
     def on_result(result: RunResult) -> None:
         results.append(result)
         if store is not None and result.state == "done":
             store.export(sweep_dir, specs[result.name])
         if not result.skipped:  # a skipped run keeps its entry (and the seconds it took back then)
-            status.update(result.name, RunStatus(result.state, round(result.seconds, 1), result.error))
+            status.finish(result.name, result.state, result.seconds, result.error)
         what = "done (already)" if result.skipped else result.state
         tqdm.write(f"[sweep] {result.name}: {what}, {result.seconds / 60:.1f} min", file=sys.stdout)
         if result.state != "done":
@@ -130,11 +133,12 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
                 cpus_per_run=config.cpus_per_run or 1,
                 gpus_per_run=config.gpus_per_run,
                 on_result=on_result,
+                on_start=on_start,
             )
         else:
             from sonic_rgc.sweep.local import launch_local
 
-            launch_local(tasks, config.max_parallel, on_result)
+            launch_local(tasks, config.max_parallel, on_result, on_start=on_start)
     finally:
         bar.close()
     return SweepOutcome(sweep_dir, plan, results)

@@ -19,10 +19,18 @@ def launch_local(
     max_parallel: int,
     on_result: Callable[[RunResult], None],
     execute: Callable[[Task], RunResult] = execute_run,
+    on_start: Callable[[Task], None] | None = None,
 ) -> None:
-    """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes.
-    Each task is ``execute(task)``: a Figure 2 sweep's run by default, a controls agent for that track."""
+    """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes,
+    ``on_start`` (from the pool's thread) as each gets a slot. Each task is ``execute(task)``: a
+    Figure 2 sweep's run by default, a controls agent for that track."""
+
+    def start_and_execute(task: Task) -> RunResult:
+        if on_start is not None:
+            on_start(task)
+        return execute(task)
+
     with concurrent.futures.ThreadPoolExecutor(max_workers=max_parallel, thread_name_prefix="sweep") as pool:
-        futures = [pool.submit(execute, task) for task in tasks]
+        futures = [pool.submit(start_and_execute, task) for task in tasks]
         for future in concurrent.futures.as_completed(futures):
             on_result(future.result())

@@ -100,6 +100,7 @@ def launch_ray(
     on_result: Callable[[RunResult], None],
     execute: Callable[[Task], RunResult] = execute_run,
     name: Callable[[Task], str] = _sweep_run_name,
+    on_start: Callable[[Task], None] | None = None,
 ) -> None:
     """Execute ``tasks`` as Ray tasks of ``cpus_per_run`` CPUs and ``gpus_per_run`` GPUs each.
 
@@ -107,6 +108,10 @@ def launch_ray(
     ``max_parallel`` runs at once); otherwise the cluster at ``address`` decides how many run at once.
     Each task is ``execute(task)`` (a Figure 2 sweep's run by default; the controls track passes its
     agents); a Ray task that dies is reported as a failed ``RunResult`` named ``name(task)``.
+
+    On a local cluster the driver hands Ray at most ``max_parallel`` tasks at a time, each into a free
+    slot, and calls ``on_start`` as it does; on a cluster of your own every task is queued at once and
+    the cluster places them, so the driver cannot tell when one starts and ``on_start`` is not called.
     """
     runtime_env = {"env_vars": worker_env()}
     try:
@@ -122,8 +127,15 @@ def launch_ray(
         ) from None
     try:
         remote = ray.remote(num_cpus=cpus_per_run, num_gpus=gpus_per_run, max_retries=0)(execute)
-        pending = {remote.remote(task): task for task in tasks}
-        while pending:
+        queue = list(tasks)
+        window = max_parallel if address is None else len(queue)
+        pending: dict[Any, Task] = {}
+        while queue or pending:
+            while queue and len(pending) < window:
+                task = queue.pop(0)
+                if on_start is not None and address is None:
+                    on_start(task)
+                pending[remote.remote(task)] = task
             ready, _ = ray.wait(list(pending), num_returns=1)
             task = pending.pop(ready[0])
             try:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import json
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,30 +70,43 @@ def disk_state(sweep_dir: Path, run: RunSpec, curve_points: int) -> DiskState:
     return DiskState.TRAINED
 
 
+STATES = ("done", "failed", "running", "pending")
+"""A run's states in ``status.json``: ``running`` from when the launcher gives it a slot to its end."""
+
+
+def now() -> str:
+    """A local timestamp with its offset, as ``status.json`` writes them."""
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
 @dataclass
 class RunStatus:
-    """One entry of ``status.json``: done, failed or pending, with seconds spent and an error tail."""
+    """One entry of ``status.json``: its state (STATES), when this sweep started it, the seconds it
+    took and the tail of its error."""
 
     state: str = "pending"
     seconds: float | None = None
     error: str | None = None
+    started: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"state": self.state, "seconds": self.seconds, "error": self.error}
+        return {"state": self.state, "started": self.started, "seconds": self.seconds, "error": self.error}
 
 
 class StatusFile:
-    """The sweep's ``status.json``, kept by the one process that drives the sweep."""
+    """The sweep's ``status.json``, kept by the one process that drives the sweep (its launcher's
+    threads may update it at once, so updates are serialised)."""
 
     def __init__(self, sweep_dir: Path, plan: SweepPlan) -> None:
         self.path = Path(sweep_dir) / STATUS_JSON
+        self._lock = threading.Lock()
         previous = self._read_previous()
         self.runs: dict[str, RunStatus] = {}
         for run in plan.runs:
             done = disk_state(sweep_dir, run, plan.curve_points) is DiskState.DONE
             before = previous.get(run.name, {})
             if done and before.get("state") == "done":
-                self.runs[run.name] = RunStatus("done", before.get("seconds"))
+                self.runs[run.name] = RunStatus("done", before.get("seconds"), started=before.get("started"))
             else:
                 self.runs[run.name] = RunStatus("done" if done else "pending")
 
@@ -104,19 +118,33 @@ class StatusFile:
             return {}
         return runs if isinstance(runs, dict) else {}
 
-    def update(self, name: str, status: RunStatus) -> None:
-        self.runs[name] = status
-        self.write()
+    def start(self, name: str) -> None:
+        """Mark a run ``running`` as its launcher starts it (a run already done stays done: the
+        launcher only checks its files and skips it)."""
+        with self._lock:
+            if self.runs[name].state != "done":
+                self.runs[name] = RunStatus("running", started=now())
+                self._write()
+
+    def finish(self, name: str, state: str, seconds: float, error: str | None = None) -> None:
+        """Record a run's end, keeping when it started."""
+        with self._lock:
+            self.runs[name] = RunStatus(state, round(seconds, 1), error, self.runs[name].started)
+            self._write()
 
     def counts(self) -> dict[str, int]:
         states = [status.state for status in self.runs.values()]
-        return {state: states.count(state) for state in ("done", "failed", "pending")}
+        return {state: states.count(state) for state in STATES}
 
     def write(self) -> None:
+        with self._lock:
+            self._write()
+
+    def _write(self) -> None:
         atomic_write_json(
             self.path,
             {
-                "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "updated": now(),
                 "counts": self.counts(),
                 "runs": {name: status.to_dict() for name, status in self.runs.items()},
             },
