@@ -87,6 +87,31 @@ def test_figure2_with_random_play_writes_the_per_level_tables_and_the_claims(tmp
     assert exit_info.value.code == 2
 
 
+def test_figure2_first_seeds_draws_equal_agents_and_says_what_it_left_out(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    planned = [("toy-split", label, seed) for seed in range(3) for label in ("joint", "rgc")]
+    sweep = write_scored_sweep(
+        tmp_path / "sweep",
+        planned[:5],  # a sweep caught mid-seed: seed 2 has its Joint run, not its RgC run yet
+        lambda split, label, seed: ({"A.Act1": 10 * (seed + 1), "A.Act2": 10}, {"B.Act1": 10}),
+    )
+    write_sweep(sweep, planned)
+    out = tmp_path / "figs"
+
+    main_figure2([str(sweep), "--first-seeds", "2", "--out-dir", str(out), "--reps", "50"])
+
+    table = (out / "figure2.md").read_text(encoding="utf-8")
+    assert "| toy-split | train | joint | 2 (2) |" in table and "| toy-split | train | rgc | 2 (2) |" in table
+    note = "drawn from the first 2 seeds (0-1) only; left out: seed 2 and its 1 finished run"
+    assert f"- {note}" in table and "toy-split-rgc-s2" not in table
+    assert f"note: {note}" in capsys.readouterr().out
+
+    proc = run(str(REPO / "scripts" / "figure2.py"), str(sweep), "--first-seeds", "4", "--out-dir", str(out))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("error: ") and "give a number from 1 to 3" in proc.stderr, proc.stderr
+
+
 def test_figure6_writes_the_heatmap(tmp_path: Path) -> None:
     rows = [(step, lvl, p) for step in (100, 200) for lvl, p in (("A.Act1", 0.7), ("A.Act2", 0.3))]
     run_dir = write_run(tmp_path / "run", curriculum="rgc", curriculum_rows=rows)

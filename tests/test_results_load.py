@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sonic_rgc.results import NotASweepError, load_sweep
+from sonic_rgc.results import NotASweepError, ResultsError, load_sweep
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
 
 
@@ -133,3 +133,54 @@ def test_the_results_package_imports_neither_torch_nor_the_environments() -> Non
     repo = Path(__file__).resolve().parents[1]
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=repo, timeout=60)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_first_seeds_keeps_the_plans_first_seeds_and_counts_the_finished_runs_left_out(
+    tmp_path: Path,
+) -> None:
+    planned = [("toy-split", label, seed) for seed in (4, 2, 7) for label in ("joint", "rgc")]
+    write_sweep(tmp_path, planned)
+    for split, label, seed in planned[:5]:  # seed 7's rgc run has not finished
+        write_run(
+            tmp_path / "runs" / run_name(split, label, seed),
+            curriculum=label, seed=seed, train={"A.Act1": 1, "A.Act2": 2}, test={"B.Act1": 3},
+        )  # fmt: skip
+
+    results = load_sweep(tmp_path, first_seeds=2)
+
+    assert sorted((r.label, r.seed) for r in results.runs) == [
+        ("joint", 2), ("joint", 4), ("rgc", 2), ("rgc", 4),
+    ]  # fmt: skip
+    assert results.missing == ()  # seed 7's unfinished run is left out, not reported missing
+    assert results.seed_selection is not None
+    assert (results.seed_selection.drawn, results.seed_selection.left_out) == ((4, 2), (7,))
+    assert results.seed_selection.finished_left_out == 1
+    assert results.seed_selection.note() == (
+        "drawn from the first 2 seeds (2, 4) only; left out: seed 7 and its 1 finished run"
+    )
+    everything = load_sweep(tmp_path, first_seeds=3)
+    assert len(everything.runs) == 5 and everything.seed_selection is not None
+    assert everything.seed_selection.note() == "drawn from all 3 seeds (2, 4, 7)"
+    assert load_sweep(tmp_path).seed_selection is None
+
+
+def test_first_seeds_in_a_plain_folder_counts_seeds_ascending(tmp_path: Path) -> None:
+    for seed in (3, 0, 1, 2):
+        write_run(tmp_path / f"run{seed}", seed=seed, train={"A.Act1": 1, "A.Act2": 2}, test={"B.Act1": 3})
+
+    results = load_sweep(tmp_path, first_seeds=2)
+
+    assert sorted(r.seed for r in results.runs) == [0, 1]
+    assert results.seed_selection is not None
+    assert results.seed_selection.note() == (
+        "drawn from the first 2 seeds (0-1) only; left out: seeds 2-3 and their 2 finished runs"
+    )
+
+
+@pytest.mark.parametrize("first_seeds", [0, 3])
+def test_first_seeds_outside_the_sweeps_seeds_is_an_error_that_says_the_range(
+    tmp_path: Path, first_seeds: int
+) -> None:
+    write_sweep(tmp_path, [("toy-split", "joint", 0), ("toy-split", "joint", 1)])
+    with pytest.raises(ResultsError, match=r"has 2 seeds \(0-1\); give a number from 1 to 2"):
+        load_sweep(tmp_path, first_seeds=first_seeds)

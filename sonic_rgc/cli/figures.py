@@ -55,6 +55,10 @@ class Figure2Args:
     """Bootstrap replications per confidence interval."""
     seed: int = 0
     """Seed of the bootstrap resampling (same seed, same intervals)."""
+    first_seeds: int | None = None
+    """Draw from the runs of the sweep's first N seeds only (in its plan's order, which is the order
+    it runs them), so a figure drawn mid-sweep compares the same agents in every cell; the notes say
+    which seeds and finished runs were left out. Default: every seed."""
 
 
 @dataclass
@@ -98,8 +102,9 @@ def _write_text(path: Path, text: str) -> Path:
 def run_figure2(args: Figure2Args) -> list[Path]:
     """Write the table and figures of a sweep; print the table and the runs whose results are missing."""
     out_dir = args.out_dir if args.out_dir is not None else args.sweep_dir / "figures"
-    results = load_sweep(args.sweep_dir)
+    results = load_sweep(args.sweep_dir, first_seeds=args.first_seeds)
     table = aggregate(results, reps=args.reps, seed=args.seed)
+    notes = [*table.notes, *([results.seed_selection.note()] if results.seed_selection else [])]
     splits = [run.split for run in results.runs]
     random = read_random_dir(args.random_dir, splits) if args.random_dir is not None else None
     random_table = random_rows(table.rows, random) if random is not None else []
@@ -117,7 +122,7 @@ def run_figure2(args: Figure2Args) -> list[Path]:
     ensure_dir(out_dir, "--out-dir")  # one line, not a traceback from deep inside the first write
     written = [
         write_csv(table.rows, out_dir / "figure2.csv"),
-        write_markdown(table.rows, out_dir / "figure2.md", results.missing, table.notes, sections),
+        write_markdown(table.rows, out_dir / "figure2.md", results.missing, notes, sections),
         *figure2(table.rows, out_dir / "figure2", results.labels, random_ratios(random_table)),
         write_per_level_csv(levels, out_dir / "per_level.csv"),
         _write_text(out_dir / "per_level.md", per_level_markdown(levels)),
@@ -138,7 +143,7 @@ def run_figure2(args: Figure2Args) -> list[Path]:
         print(missing_markdown(results.missing), end="")
     else:
         print("\nno missing runs")
-    for note in table.notes:
+    for note in notes:
         print(f"note: {note}")
     if curves is None:
         print("note: no learning-curve points (eval/step_<N>-test) in this sweep; learning curves skipped")

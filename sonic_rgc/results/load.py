@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,6 +85,26 @@ class MissingRun:
 
 
 @dataclass(frozen=True)
+class SeedSelection:
+    """The seeds a figure is drawn from when only the first N are asked for, and what was left out."""
+
+    drawn: tuple[int, ...]
+    left_out: tuple[int, ...]
+    finished_left_out: int
+    """How many runs of the left-out seeds had finished, left out all the same."""
+
+    def note(self) -> str:
+        """One line for the table's notes and the console."""
+        drawn = f"{len(self.drawn)} seeds ({seed_span(self.drawn)})"
+        if not self.left_out:
+            return f"drawn from all {drawn}"
+        one, runs = len(self.left_out) == 1, self.finished_left_out
+        seeds = f"seed{'' if one else 's'} {seed_span(self.left_out)}"
+        finished = f"{'its' if one else 'their'} {runs} finished run{'' if runs == 1 else 's'}"
+        return f"drawn from the first {drawn} only; left out: {seeds} and {finished}"
+
+
+@dataclass(frozen=True)
 class SweepResults:
     """Every run's results in one folder, the runs with missing results, and the labels in order."""
 
@@ -95,11 +115,46 @@ class SweepResults:
     """Joint first, then the other labels in the order the sweep planned them (else sorted)."""
     from_sweep: bool
     """True when read from a sweep.json; False for a plain folder of run directories."""
+    seed_selection: SeedSelection | None = None
+    """Which seeds ``first_seeds`` drew from and left out; None when every seed is drawn."""
 
     def label_rank(self, label: str) -> tuple[int, str]:
         """Sort key of a label: its place in ``labels``, labels not there after them by name."""
         rank = self.labels.index(label) if label in self.labels else len(self.labels)
         return rank, label
+
+
+def seed_span(seeds: Sequence[int]) -> str:
+    """``0-16`` for consecutive seeds, else the seeds with commas: ``1, 3, 5``."""
+    if not seeds:
+        return "none"
+    ordered = sorted(seeds)
+    if ordered == list(range(ordered[0], ordered[-1] + 1)) and len(ordered) > 1:
+        return f"{ordered[0]}-{ordered[-1]}"
+    return ", ".join(str(seed) for seed in ordered)
+
+
+def _first_seeds(seeds: Sequence[object], first_seeds: int | None, where: Path) -> tuple[int, ...] | None:
+    """The first ``first_seeds`` distinct seeds in ``seeds``' order (None: every seed is drawn)."""
+    if first_seeds is None:
+        return None
+    order = list(dict.fromkeys(seed for seed in seeds if isinstance(seed, int)))
+    if not 1 <= first_seeds <= len(order):
+        raise ResultsError(
+            f"first seeds (--first-seeds) is {first_seeds}, but {where} has {len(order)} seeds "
+            f"({seed_span(order)}); give a number from 1 to {len(order)}, or leave it out to draw "
+            "from every seed"
+        )
+    return tuple(order[:first_seeds])
+
+
+def _selection(
+    seeds: Sequence[object], drawn: tuple[int, ...] | None, finished_left_out: int
+) -> SeedSelection | None:
+    if drawn is None:
+        return None
+    left_out = tuple(dict.fromkeys(s for s in seeds if isinstance(s, int) and s not in drawn))
+    return SeedSelection(drawn, left_out, finished_left_out)
 
 
 def split_stem(split: str) -> str:
@@ -291,33 +346,39 @@ def _ordered_labels(planned: list[str]) -> tuple[str, ...]:
     return tuple(seen)
 
 
-def load_sweep(root: str | Path) -> SweepResults:
+def load_sweep(root: str | Path, *, first_seeds: int | None = None) -> SweepResults:
     """Every run's results under ``root``: a sweep directory (with sweep.json) or a folder of runs.
 
     Without sweep.json every sub-folder holding a config.json is a run, labelled by its config's
-    ``curriculum``.
+    ``curriculum``. ``first_seeds`` keeps only the runs of the first N seeds: in the plan's order
+    (the sweep starts its runs seed by seed, so these are the seeds every cell finishes first), or
+    ascending in a plain folder, where runs without a seed are then left out too. It lets a figure
+    drawn mid-sweep compare the same agents per cell.
     """
     root = Path(root)
     if not root.is_dir():
         raise NotASweepError(f"{root} is not a directory; give a sweep directory (one with sweep.json)")
     if (root / "sweep.json").exists():
-        return _load_planned(root)
+        return _load_planned(root, first_seeds)
     if RunDir(root).config.exists():
         raise NotASweepError(
             f"{root} is a single run directory, not a sweep; give the sweep directory (with sweep.json) "
             "or a folder of run directories (figure6 draws one run's curriculum)"
         )
-    return _load_plain(root)
+    return _load_plain(root, first_seeds)
 
 
-def _load_planned(root: Path) -> SweepResults:
+def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
     plan = _read_json(root / "sweep.json")
     planned = plan.get("runs") if isinstance(plan, dict) else None
     if not isinstance(planned, list):
         raise NotASweepError(f"{root / 'sweep.json'} has no list of runs; it is not a sonic-rgc sweep plan")
     status = _read_json(root / "status.json") if (root / "status.json").exists() else {}
+    seeds = [entry.get("seed") if isinstance(entry, dict) else None for entry in planned]
+    kept = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
     missing: list[MissingRun] = []
+    finished_left_out = 0
     for entry in planned:
         try:
             name, split, label = str(entry["name"]), str(entry["split"]), str(entry["label"])
@@ -327,6 +388,9 @@ def _load_planned(root: Path) -> SweepResults:
                 "re-create the sweep plan with the sweep command"
             ) from None
         seed = entry.get("seed")
+        if kept is not None and seed not in kept:
+            finished_left_out += RunDir(root / "runs" / name).is_done()
+            continue
         result, lacking = read_run(root / "runs" / name, name=name, split=split, label=label, seed=seed)
         if result is not None:
             runs.append(result)
@@ -344,27 +408,38 @@ def _load_planned(root: Path) -> SweepResults:
                 )
             )
     labels = _ordered_labels([str(e["label"]) for e in planned])
-    return SweepResults(root, tuple(runs), tuple(missing), labels, from_sweep=True)
+    selection = _selection(seeds, kept, finished_left_out)
+    return SweepResults(root, tuple(runs), tuple(missing), labels, from_sweep=True, seed_selection=selection)
 
 
-def _load_plain(root: Path) -> SweepResults:
+def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
     run_dirs = sorted(p for p in root.iterdir() if p.is_dir() and RunDir(p).config.exists())
     if not run_dirs:
         raise NotASweepError(
             f"{root} holds no sweep.json and no run directories (sub-folders with config.json); "
             "give the sweep directory the sweep command wrote"
         )
+    configs = {run_dir: _read_json(RunDir(run_dir).config) for run_dir in run_dirs}
+    seeds = sorted({seed for config in configs.values() if isinstance(seed := config.get("seed"), int)})
+    kept = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
     missing: list[MissingRun] = []
     labels: list[str] = []
-    for run_dir in run_dirs:
-        config = _read_json(RunDir(run_dir).config)
+    finished_left_out = 0
+    for run_dir, config in configs.items():
         label, split = str(config.get("curriculum", "?")), str(config.get("split", "?"))
         seed = config.get("seed")
+        if kept is not None and seed not in kept:
+            finished_left_out += RunDir(run_dir).is_done()
+            continue
         labels.append(label)
         result, lacking = read_run(run_dir, name=run_dir.name, split=split, label=label, seed=seed)
         if result is not None:
             runs.append(result)
         if lacking:
             missing.append(MissingRun(run_dir.name, split_stem(split), label, seed, tuple(lacking)))
-    return SweepResults(root, tuple(runs), tuple(missing), _ordered_labels(sorted(labels)), from_sweep=False)
+    selection = _selection(seeds, kept, finished_left_out)
+    labels_in_order = _ordered_labels(sorted(labels))
+    return SweepResults(
+        root, tuple(runs), tuple(missing), labels_in_order, from_sweep=False, seed_selection=selection
+    )
