@@ -95,11 +95,11 @@ class SeedSelection:
 
     def note(self) -> str:
         """One line for the table's notes and the console."""
-        drawn = f"{len(self.drawn)} seeds ({seed_span(self.drawn)})"
+        drawn = f"{len(self.drawn)} seeds ({seed_ranges(self.drawn)})"
         if not self.left_out:
             return f"drawn from all {drawn}"
         one, runs = len(self.left_out) == 1, self.finished_left_out
-        seeds = f"seed{'' if one else 's'} {seed_span(self.left_out)}"
+        seeds = f"seed{'' if one else 's'} {seed_ranges(self.left_out)}"
         finished = f"{'its' if one else 'their'} {runs} finished run{'' if runs == 1 else 's'}"
         return f"drawn from the first {drawn} only; left out: {seeds} and {finished}"
 
@@ -124,37 +124,33 @@ class SweepResults:
         return rank, label
 
 
-def seed_span(seeds: Sequence[int]) -> str:
-    """``0-16`` for consecutive seeds, else the seeds with commas: ``1, 3, 5``."""
-    if not seeds:
-        return "none"
-    ordered = sorted(seeds)
-    if ordered == list(range(ordered[0], ordered[-1] + 1)) and len(ordered) > 1:
-        return f"{ordered[0]}-{ordered[-1]}"
-    return ", ".join(str(seed) for seed in ordered)
+def seed_ranges(seeds: Sequence[int | None]) -> str:
+    """``0-4, 7`` for seeds 0, 1, 2, 3, 4, 7 (``?`` for runs without a seed)."""
+    known = sorted(s for s in seeds if s is not None)
+    spans: list[list[int]] = []
+    for seed in known:
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    text = [f"{a}" if a == b else f"{a}-{b}" for a, b in spans]
+    return ", ".join(text + (["?"] if len(known) < len(seeds) else []))
 
 
-def _first_seeds(seeds: Sequence[object], first_seeds: int | None, where: Path) -> tuple[int, ...] | None:
-    """The first ``first_seeds`` distinct seeds in ``seeds``' order (None: every seed is drawn)."""
+def _first_seeds(
+    seeds: Sequence[object], first_seeds: int | None, where: Path
+) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+    """The first ``first_seeds`` distinct seeds in ``seeds``' order and the rest (None: every seed)."""
     if first_seeds is None:
         return None
     order = list(dict.fromkeys(seed for seed in seeds if isinstance(seed, int)))
     if not 1 <= first_seeds <= len(order):
         raise ResultsError(
             f"first seeds (--first-seeds) is {first_seeds}, but {where} has {len(order)} seeds "
-            f"({seed_span(order)}); give a number from 1 to {len(order)}, or leave it out to draw "
+            f"({seed_ranges(order)}); give a number from 1 to {len(order)}, or leave it out to draw "
             "from every seed"
         )
-    return tuple(order[:first_seeds])
-
-
-def _selection(
-    seeds: Sequence[object], drawn: tuple[int, ...] | None, finished_left_out: int
-) -> SeedSelection | None:
-    if drawn is None:
-        return None
-    left_out = tuple(dict.fromkeys(s for s in seeds if isinstance(s, int) and s not in drawn))
-    return SeedSelection(drawn, left_out, finished_left_out)
+    return tuple(order[:first_seeds]), tuple(order[first_seeds:])
 
 
 def split_stem(split: str) -> str:
@@ -375,7 +371,7 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
         raise NotASweepError(f"{root / 'sweep.json'} has no list of runs; it is not a sonic-rgc sweep plan")
     status = _read_json(root / "status.json") if (root / "status.json").exists() else {}
     seeds = [entry.get("seed") if isinstance(entry, dict) else None for entry in planned]
-    kept = _first_seeds(seeds, first_seeds, root)
+    chosen = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
     missing: list[MissingRun] = []
     finished_left_out = 0
@@ -388,7 +384,7 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
                 "re-create the sweep plan with the sweep command"
             ) from None
         seed = entry.get("seed")
-        if kept is not None and seed not in kept:
+        if chosen is not None and seed not in chosen[0]:
             finished_left_out += RunDir(root / "runs" / name).is_done()
             continue
         result, lacking = read_run(root / "runs" / name, name=name, split=split, label=label, seed=seed)
@@ -408,7 +404,7 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
                 )
             )
     labels = _ordered_labels([str(e["label"]) for e in planned])
-    selection = _selection(seeds, kept, finished_left_out)
+    selection = SeedSelection(*chosen, finished_left_out) if chosen else None
     return SweepResults(root, tuple(runs), tuple(missing), labels, from_sweep=True, seed_selection=selection)
 
 
@@ -421,7 +417,7 @@ def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
         )
     configs = {run_dir: _read_json(RunDir(run_dir).config) for run_dir in run_dirs}
     seeds = sorted({seed for config in configs.values() if isinstance(seed := config.get("seed"), int)})
-    kept = _first_seeds(seeds, first_seeds, root)
+    chosen = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
     missing: list[MissingRun] = []
     labels: list[str] = []
@@ -429,7 +425,7 @@ def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
     for run_dir, config in configs.items():
         label, split = str(config.get("curriculum", "?")), str(config.get("split", "?"))
         seed = config.get("seed")
-        if kept is not None and seed not in kept:
+        if chosen is not None and seed not in chosen[0]:
             finished_left_out += RunDir(run_dir).is_done()
             continue
         labels.append(label)
@@ -438,7 +434,7 @@ def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
             runs.append(result)
         if lacking:
             missing.append(MissingRun(run_dir.name, split_stem(split), label, seed, tuple(lacking)))
-    selection = _selection(seeds, kept, finished_left_out)
+    selection = SeedSelection(*chosen, finished_left_out) if chosen else None
     labels_in_order = _ordered_labels(sorted(labels))
     return SweepResults(
         root, tuple(runs), tuple(missing), labels_in_order, from_sweep=False, seed_selection=selection

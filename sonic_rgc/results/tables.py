@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sonic_rgc.fsutil import atomic_open, atomic_write_text
 from sonic_rgc.results.aggregate import Estimate
-from sonic_rgc.results.load import NO_RUN_DIRECTORY, MissingRun
+from sonic_rgc.results.load import NO_RUN_DIRECTORY, MissingRun, seed_ranges
 
 CSV_COLUMNS = tuple("set" if f.name == "level_set" else f.name for f in dataclasses.fields(Estimate))
 """Columns of the CSV: game, split, set, label, n_agents, n_joint, mean_ratio, ci_low, ci_high, iqm,
@@ -71,21 +71,8 @@ def missing_markdown(missing: Sequence[MissingRun]) -> str:
     for m in waiting:
         cells.setdefault((m.split, m.label), []).append(m.seed)
     for (split, label), seeds in cells.items():
-        text += f"- {split} {label}: {len(seeds)} planned runs not here yet (seeds {_seed_ranges(seeds)})\n"
+        text += f"- {split} {label}: {len(seeds)} planned runs not here yet (seeds {seed_ranges(seeds)})\n"
     return text
-
-
-def _seed_ranges(seeds: Sequence[int | None]) -> str:
-    """``0-4, 7`` for seeds 0, 1, 2, 3, 4, 7."""
-    known = sorted(s for s in seeds if s is not None)
-    spans: list[list[int]] = []
-    for seed in known:
-        if spans and seed == spans[-1][1] + 1:
-            spans[-1][1] = seed
-        else:
-            spans.append([seed, seed])
-    text = [f"{a}" if a == b else f"{a}-{b}" for a, b in spans]
-    return ", ".join(text + (["?"] if len(known) < len(seeds) else []))
 
 
 def write_markdown(
