@@ -30,9 +30,10 @@ class RainbowConfig:
     """
 
     # --- network -------------------------------------------------------------------------------
-    encoder: Literal["nature", "small"] = "nature"
-    """Convolutional encoder: ``nature`` (32x8 s4, 64x4 s2, 64x3 s1) or ``small`` (16x8 s4, 32x4 s2,
-    32x3 s1, about a quarter of the compute, for CPU experiments)."""
+    encoder: Literal["nature", "small", "der"] = "nature"
+    """Convolutional encoder: ``nature`` (32x8 s4, 64x4 s2, 64x3 s1), ``small`` (16x8 s4, 32x4 s2,
+    32x3 s1, about a quarter of the compute, for CPU experiments) or ``der`` (Data-efficient Rainbow's
+    32x5 s5, 64x5 s5: 576 features)."""
     hidden_size: int = 512
     """Width of the dense layer between the encoder and the output heads."""
     dueling: bool = True
@@ -151,7 +152,7 @@ class RainbowConfig:
             check_positive_int(name, getattr(self, name))
         for name in ("learning_starts_transitions", "epsilon_decay_steps", "priority_beta_anneal_steps"):
             check_non_negative_int(name, getattr(self, name))
-        check_choice("encoder", self.encoder, ("nature", "small"))
+        check_choice("encoder", self.encoder, ("nature", "small", "der"))
         if self.distributional and self.num_atoms < 2:
             raise RainbowError(f"num_atoms must be at least 2, got {self.num_atoms}")
         if not self.v_min < self.v_max:
@@ -249,12 +250,48 @@ split, 10-12 minutes of training per run on two cores): a little better than 20k
 ``cpu-short``'s ratio, as good as 50k at a ratio of 8, and in half the runs a policy that collapses
 for a while (a checkpoint that stops moving)."""
 
+DER = RainbowConfig(
+    encoder="der",  # van Hasselt et al. 2019, Table 1 / Kaixhin: --architecture data-efficient
+    hidden_size=256,  # Kaixhin: --hidden-size 256 (Dopamine's DER: the same 256-unit dueling layer)
+    noisy_sigma0=0.1,  # Kaixhin: --noisy-std 0.1 (DER's Table: noisy nets, sigma0 0.1)
+    num_atoms=51,  # C51: 51 atoms
+    v_min=-10.0,  # support [-10, 10] over clipped rewards (Hessel et al. 2018; kept by DER)
+    v_max=10.0,
+    n_step=20,  # DER: multi-step 20 (Kaixhin: --multi-step 20)
+    gamma=0.99,
+    double_q=True,
+    dueling=True,
+    bootstrap_on_truncation=True,  # Dopamine: the 108k-frame cut-off is not a terminal
+    learning_rate=1e-4,  # DER: Adam 1e-4 (Kaixhin: --learning-rate 0.0001)
+    adam_eps=1.5e-4,  # DER: Adam epsilon 1.5e-4
+    batch_size=32,
+    max_grad_norm=10.0,  # Kaixhin: --norm-clip 10
+    learning_starts_transitions=1_600,  # DER: min replay history 1,600 (Kaixhin: --learn-start 1600)
+    random_warmup=False,  # DER acts with the noisy network from the first step (no random warm-up)
+    update_period_steps=1,  # DER: one update per agent step (Kaixhin: --replay-frequency 1)
+    target_update_steps=2_000,  # DER: target copied every 2,000 updates (= agent steps at 1 per step)
+    replay_capacity=100_000,  # DER: memory of 100k transitions (the whole run)
+    prioritized=True,
+    priority_alpha=0.5,  # Kaixhin: --priority-exponent 0.5
+    priority_beta=0.4,  # Kaixhin: --priority-weight 0.4, annealed to 1 over the run (--T-max 100000)
+    priority_beta_final=1.0,
+    priority_beta_anneal_steps=100_000,
+    priority_epsilon=1e-6,  # Kaixhin and Dopamine: priority = loss (Dopamine adds 1e-10 before the root)
+)
+"""Data-efficient Rainbow (van Hasselt, Hessel and Aslanides 2019, "When to use parametric models in
+reinforcement learning?"), for the Atari 100k benchmark (100k agent steps, 400k frames): the
+settings each field's comment cites, from the paper's table, Kaixhin/Rainbow's README
+"data-efficient" command and Dopamine's ``labs/atari_100k`` DER config. Rewards are expected
+clipped to [-1, 1] (the ``ale`` backend's protocol). The published scores it is held against are in
+``docs/results/atari100k/``."""
+
 PRESETS: dict[str, RainbowConfig] = {
     "contest": CONTEST,
     "hessel": HESSEL,
     "cpu": CPU,
     "cpu-short": CPU_SHORT,
     "cpu-short-100k": CPU_SHORT_100K,
+    "der": DER,
 }
 """The named presets."""
 

@@ -68,17 +68,12 @@ class NoisyLinear(nn.Module):
         return mean + (noise + self.bias_sigma) * self.eps_out.to(noise.dtype)
 
 
-def _conv_stack(in_channels: int, widths: tuple[int, int, int]) -> nn.Sequential:
-    c1, c2, c3 = widths
-    return nn.Sequential(
-        nn.Conv2d(in_channels, c1, 8, stride=4),
-        nn.ReLU(),
-        nn.Conv2d(c1, c2, 4, stride=2),
-        nn.ReLU(),
-        nn.Conv2d(c2, c3, 3, stride=1),
-        nn.ReLU(),
-        nn.Flatten(),
-    )
+def _conv_stack(in_channels: int, layers: tuple[tuple[int, int, int], ...]) -> nn.Sequential:
+    modules: list[nn.Module] = []
+    for out_channels, kernel, stride in layers:
+        modules += [nn.Conv2d(in_channels, out_channels, kernel, stride=stride), nn.ReLU()]
+        in_channels = out_channels
+    return nn.Sequential(*modules, nn.Flatten())
 
 
 def scale_frames(frames: torch.Tensor) -> torch.Tensor:
@@ -90,8 +85,14 @@ def scale_frames(frames: torch.Tensor) -> torch.Tensor:
     return frames.float().mul_(1.0 / 255.0)
 
 
-ENCODER_WIDTHS = {"nature": (32, 64, 64), "small": (16, 32, 32)}
-"""Channel widths of the three convolutions of each encoder (kernels 8/4/3, strides 4/2/1)."""
+ENCODER_LAYERS: dict[str, tuple[tuple[int, int, int], ...]] = {
+    "nature": ((32, 8, 4), (64, 4, 2), (64, 3, 1)),
+    "small": ((16, 8, 4), (32, 4, 2), (32, 3, 1)),
+    "der": ((32, 5, 5), (64, 5, 5)),
+}
+"""(channels, kernel, stride) of each convolution of each encoder. ``nature``: Mnih et al. 2015;
+``small``: the same shape at half the widths; ``der``: Data-efficient Rainbow's (van Hasselt, Hessel
+and Aslanides 2019; Kaixhin/Rainbow's ``data-efficient`` architecture), 576 features on 84x84."""
 
 
 class RainbowNetwork(nn.Module):
@@ -108,7 +109,7 @@ class RainbowNetwork(nn.Module):
         self.distributional = config.distributional
         self.dueling = config.dueling
         self.num_atoms = config.num_atoms if config.distributional else 1
-        self.encoder = _conv_stack(obs_shape[0], ENCODER_WIDTHS[config.encoder])
+        self.encoder = _conv_stack(obs_shape[0], ENCODER_LAYERS[config.encoder])
         with torch.no_grad():
             feature_size = self.encoder(torch.zeros(1, *obs_shape)).shape[1]
 

@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from rainbow.agent import RainbowAgent
-from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
+from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, check_choice, check_positive_int
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
-from sonic_rgc.levels import Level, load_split
+from sonic_rgc.levels import Level, is_ale_game, load_split
 from sonic_rgc.rundir import EvalDir, RunDir
 from sonic_rgc.train.checkpoint import load_checkpoint
-from sonic_rgc.train.config import POLICIES, TrainConfig
+from sonic_rgc.train.config import POLICIES, TrainConfig, observation_shape, run_action_count
 
 LEVEL_SETS = ("train", "test", "all")
 EVAL_POLICIES = (*POLICIES, "random")
@@ -34,6 +34,12 @@ EVAL_POLICIES = (*POLICIES, "random")
 preprocessing and episode rules, the baseline a trained agent must beat (seeded by the evaluation seed)."""
 COMPLETION_RETURN = 8999.0
 """A contest return this high means the level was finished: progress to the end is worth 9,000."""
+
+
+def completed(level: Level, game_return: float) -> bool:
+    """Whether an episode's return says the level was finished (Sonic's acts; an Atari game has no
+    end to reach, so its episodes never count as completed)."""
+    return not is_ale_game(level.game) and game_return >= COMPLETION_RETURN
 
 
 @dataclass(frozen=True)
@@ -82,13 +88,21 @@ def resolve_checkpoint(source: Path) -> tuple[Path, RunDir | None]:
     )
 
 
-def load_agent(checkpoint_path: Path, device: str = "auto") -> tuple[RainbowAgent, TrainConfig]:
-    """The agent stored in a checkpoint, on ``device``, and the run's config."""
+def load_agent(
+    checkpoint_path: Path, device: str = "auto", split_source: Path | str | None = None
+) -> tuple[RainbowAgent, TrainConfig]:
+    """The agent stored in a checkpoint, on ``device``, and the run's config (``split_source``: the
+    run's split file, which sets the action count; default the config's split)."""
     data = load_checkpoint(checkpoint_path)
     try:
         config = TrainConfig.from_dict(data["config"])
+        split = load_split(split_source) if split_source is not None else None
         agent = RainbowAgent(
-            config.rainbow, NUM_ACTIONS, (config.env.frame_stack, 84, 84), device=device, seed=config.seed
+            config.rainbow,
+            run_action_count(config, split),
+            observation_shape(config.env),
+            device=device,
+            seed=config.seed,
         )
         agent.load_state_dict({k: v for k, v in data["agent"].items() if k != "replay"})
     except (KeyError, TypeError, RuntimeError) as exc:
@@ -155,7 +169,7 @@ def run_episodes(
                         frames[name] = [obs[i][-1].copy()]
             busy = [i for i in range(num_envs) if slots[i] is not None]
             if random_actions is not None:
-                actions = random_actions.integers(NUM_ACTIONS, size=len(busy))
+                actions = random_actions.integers(agent.num_actions, size=len(busy))
             else:
                 actions = agent.act(np.stack([obs[i] for i in busy]), greedy=policy == "greedy")
             step = workers.step({i: int(a) for i, a in zip(busy, actions, strict=True)})
@@ -179,7 +193,7 @@ def run_episodes(
                             episode=index,
                             contest_return=float(stats.get("return", 0.0)),
                             length_steps=int(stats.get("length", 0)),
-                            completed=float(stats.get("return", 0.0)) >= COMPLETION_RETURN,
+                            completed=completed(level, float(stats.get("return", 0.0))),
                         )
                     )
                     slots[i] = None
@@ -264,7 +278,7 @@ def evaluate(
         base = run if run is not None else RunDir(checkpoint.parent)
         out_dir = base.evaluation(checkpoint.stem, levels if isinstance(levels, str) else "custom").root
     out = EvalDir(ensure_dir(out_dir, "--out-dir"))  # before the episodes are played, not after
-    agent, config = load_agent(checkpoint, device)
+    agent, config = load_agent(checkpoint, device, run.split if run is not None else None)
     agent.seed_acting(seed)
     split_source = run.split if run is not None else config.split
     chosen = select_levels(levels, split_source)

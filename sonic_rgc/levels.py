@@ -5,12 +5,18 @@ A :class:`Level` is a plain value. Game names are accepted as the contest's CSV 
 are normalised to the installed stable-retro's name. Split files are CSVs in ``splits/``
 (``game,state,set`` with ``set`` in ``train``/``test``); loading validates every row against the
 installed integrations, so a typo fails at start-up with a message, not hours into a run.
+
+Atari games (the ``ale`` backend) are levels too: the game is gymnasium's ALE id
+(``ALE/Freeway-v5``; ``ALE/Freeway`` gets the ``-v5``) and the state is its *flavour* (Machado et al.
+2018): ``default``, ``mode<M>``, ``difficulty<D>`` or ``mode<M>-difficulty<D>``, validated against
+the game's own available modes and difficulties (:func:`ale_flavour`).
 """
 
 from __future__ import annotations
 
 import csv
 import difflib
+import functools
 import os
 import re
 from dataclasses import dataclass, field
@@ -28,6 +34,19 @@ INTEGRATIONS = retro_data.Integrations.CUSTOM
 
 _VERSION_SUFFIX = re.compile(r"-v\d+$")
 _SPLIT_SETS = ("train", "test")
+
+ALE_PREFIX = "ALE/"
+"""Game names of this form are Atari games of ale-py (gymnasium ids ``ALE/<Game>-v5``)."""
+ALE_VERSION = "v5"
+"""The ALE environment version whose settings the ``ale`` backend builds on (ale-py's ``-v5``)."""
+ALE_DEFAULT_FLAVOUR = "default"
+"""The flavour of an Atari level that plays the game's default mode and difficulty."""
+_ALE_FLAVOUR = re.compile(r"^(?:mode(?P<mode>\d+))?-?(?:difficulty(?P<difficulty>\d+))?$")
+
+
+def is_ale_game(game: str) -> bool:
+    """Whether ``game`` names an Atari game of the ``ale`` backend (``ALE/<Game>-v5``)."""
+    return game.strip().startswith(ALE_PREFIX)
 
 
 def add_integration_path(path: str | os.PathLike[str]) -> None:
@@ -55,6 +74,8 @@ def normalise_game(game: str) -> str:
     gives every game, so that equal levels compare equal; :func:`validate_level` rejects them.
     """
     game = game.strip()
+    if is_ale_game(game):
+        return game if _VERSION_SUFFIX.search(game) else f"{game}-{ALE_VERSION}"
     if _integration_dir(game) is not None or _VERSION_SUFFIX.search(game):
         return game
     return f"{game}-v0"
@@ -95,9 +116,10 @@ class Level:
 
     @classmethod
     def parse(cls, text: str) -> Level:
-        """Parse ``GAME/STATE`` (the form ``str(level)`` prints)."""
-        game, sep, state = text.strip().partition("/")
-        if not sep or not game or not state or "/" in state:
+        """Parse ``GAME/STATE`` (the form ``str(level)`` prints; an Atari game's own ``ALE/`` prefix
+        is part of its game, so the state is what follows the last ``/``)."""
+        game, sep, state = text.strip().rpartition("/")
+        if not sep or not game or not state or ("/" in game and not is_ale_game(game)):
             raise LevelError(f"cannot parse level {text!r}: expected GAME/STATE, e.g. {EXAMPLE_LEVEL}")
         return cls(game, state)
 
@@ -110,8 +132,86 @@ def _closest(word: str, choices: list[str]) -> str:
     return ", ".join(close) if close else "(none)"
 
 
+@dataclass(frozen=True)
+class AleFlavour:
+    """An Atari level's game settings: the ROM, and the mode and difficulty (None = the game's default)."""
+
+    rom: str
+    """ale-py's ROM id (``freeway``), as gymnasium's registry names it."""
+    mode: int | None
+    difficulty: int | None
+
+
+def _ale_ids() -> list[str]:
+    import ale_py
+    import gymnasium as gym
+
+    gym.register_envs(ale_py)
+    return sorted(k for k in gym.registry if is_ale_game(k) and k.endswith(f"-{ALE_VERSION}"))
+
+
+@functools.cache
+def ale_game_settings(game: str) -> tuple[str, tuple[int, ...], tuple[int, ...], int]:
+    """(ROM id, available modes, available difficulties, size of the minimal action set) of an Atari
+    game; LevelError naming the closest games when ale-py has no game of that name."""
+    try:
+        ids = _ale_ids()
+    except ImportError:
+        raise LevelError(
+            f"{game} is an Atari game, and ale-py is not installed; run scripts/setup.sh (it installs "
+            "ale-py, which ships the ROMs)"
+        ) from None
+    if game not in ids:
+        names = [name.removeprefix(ALE_PREFIX) for name in ids]
+        wanted = game.removeprefix(ALE_PREFIX)
+        raise LevelError(
+            f"unknown Atari game {game!r}: ale-py has no ROM of that name "
+            f"(closest: {_closest(wanted, names)}; all {len(ids)}: ALE/<Game>-{ALE_VERSION})"
+        )
+    import gymnasium as gym
+    from ale_py import ALEInterface, LoggerMode, roms
+
+    rom = gym.spec(game).kwargs["game"]
+    ALEInterface.setLoggerMode(LoggerMode.Error)
+    ale = ALEInterface()
+    ale.loadROM(roms.get_rom_path(rom))
+    modes = tuple(int(m) for m in ale.getAvailableModes())
+    difficulties = tuple(int(d) for d in ale.getAvailableDifficulties())
+    return rom, modes, difficulties, len(ale.getMinimalActionSet())
+
+
+def ale_flavour(level: Level) -> AleFlavour:
+    """The ROM, mode and difficulty of an Atari level; LevelError naming the valid ones otherwise."""
+    rom, modes, difficulties, _ = ale_game_settings(level.game)
+    match = None if level.state == ALE_DEFAULT_FLAVOUR else _ALE_FLAVOUR.match(level.state)
+    if level.state != ALE_DEFAULT_FLAVOUR and (match is None or not any(match.groupdict().values())):
+        raise LevelError(
+            f"unknown flavour {level.state!r} of {level.game}: write {ALE_DEFAULT_FLAVOUR}, mode<M>, "
+            f"difficulty<D> or mode<M>-difficulty<D> (modes {_listed(modes)}, difficulties "
+            f"{_listed(difficulties)})"
+        )
+    values = match.groupdict() if match else {}
+    mode = None if values.get("mode") is None else int(values["mode"])
+    difficulty = None if values.get("difficulty") is None else int(values["difficulty"])
+    if mode is not None and mode not in modes:
+        raise LevelError(f"{level}: {level.game} has no mode {mode}; its modes are {_listed(modes)}")
+    if difficulty is not None and difficulty not in difficulties:
+        raise LevelError(
+            f"{level}: {level.game} has no difficulty {difficulty}; its difficulties are "
+            f"{_listed(difficulties)}"
+        )
+    return AleFlavour(rom, mode, difficulty)
+
+
+def _listed(values: tuple[int, ...]) -> str:
+    return ", ".join(str(v) for v in values)
+
+
 def validate_level(level: Level) -> None:
-    """Raise LevelError unless the installed integrations have ``level``'s game and state."""
+    """Raise LevelError unless the installed integrations (or ale-py) have ``level``'s game and state."""
+    if is_ale_game(level.game):
+        ale_flavour(level)
+        return
     if _integration_dir(level.game) is None:
         raise LevelError(
             f"unknown game {level.game!r}: stable-retro has no integration of that name "

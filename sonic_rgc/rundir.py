@@ -37,6 +37,7 @@ files it shares with a run directory and adds its own::
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 from dataclasses import dataclass
@@ -70,7 +71,9 @@ PERIODIC_PREFIX = "step_"
 CHECKPOINT_SUFFIX = ".pt"
 
 FINAL_LEVEL_SETS = ("train", "test")
-"""The level sets a finished run is evaluated on (``eval/final-train``, ``eval/final-test``)."""
+"""The level sets a finished run is evaluated on (``eval/final-train``, ``eval/final-test``); a run
+whose split has no test levels (an Atari 100k game) is evaluated on ``train`` only
+(:meth:`RunDir.final_level_sets`)."""
 CURVE_LEVEL_SET = "test"
 """The level set the periodic checkpoints are evaluated on for learning curves (``eval/step_<N>-test``)."""
 
@@ -231,6 +234,16 @@ class RunDir(_RecordFiles):
             return self.final_checkpoint
         periodic = self.periodic_checkpoints()
         return periodic[-1] if periodic else None
+
+    def final_level_sets(self) -> tuple[str, ...]:
+        """The FINAL_LEVEL_SETS the run's split has levels in (all of them until ``split.csv`` is
+        written). Reads only the ``set`` column: the split was validated when the run started."""
+        try:
+            with self.split.open(newline="", encoding="utf-8") as handle:
+                present = {row.get("set") for row in csv.DictReader(handle)}
+        except (OSError, UnicodeDecodeError, csv.Error):
+            return FINAL_LEVEL_SETS
+        return tuple(name for name in FINAL_LEVEL_SETS if name in present) or FINAL_LEVEL_SETS
 
     def is_done(self) -> bool:
         return self.done_marker.exists()

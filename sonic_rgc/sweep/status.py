@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from sonic_rgc.fsutil import atomic_write_json
-from sonic_rgc.rundir import CURVE_LEVEL_SET, FINAL_LEVEL_SETS, EvalDir, RunDir
+from sonic_rgc.rundir import CURVE_LEVEL_SET, EvalDir, RunDir
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan
 
 STATUS_JSON = "status.json"
@@ -44,10 +44,12 @@ class EvalJob:
 
 
 def eval_jobs(root: Path, curve_points: int) -> list[EvalJob]:
-    """The evaluations a finished run needs: final on train and test, and the kept periodic checkpoints
-    on test when learning curves are asked for (known only once training is done)."""
+    """The evaluations a finished run needs: final on train and test (train only for a split without
+    test levels), and the kept periodic checkpoints on test when learning curves are asked for (known
+    only once training is done)."""
     run_dir = RunDir(root)
-    jobs = [EvalJob(None, levels, run_dir.final_evaluation(levels).root) for levels in FINAL_LEVEL_SETS]
+    level_sets = run_dir.final_level_sets()
+    jobs = [EvalJob(None, levels, run_dir.final_evaluation(levels).root) for levels in level_sets]
     if curve_points:
         for checkpoint in run_dir.periodic_checkpoints():
             out_dir = run_dir.evaluation(checkpoint.stem, CURVE_LEVEL_SET).root

@@ -17,7 +17,7 @@ import shutil
 from pathlib import Path
 
 from sonic_rgc.fsutil import atomic_write_with, ensure_dir
-from sonic_rgc.rundir import FINAL_LEVEL_SETS, EvalDir, RunDir
+from sonic_rgc.rundir import EvalDir, RunDir
 from sonic_rgc.sweep.spec import RunSpec, SweepPlan, merge_plans, read_plan, write_plan
 
 RUNS = "runs"
@@ -31,7 +31,7 @@ def _eval_files(evaluation: EvalDir) -> list[Path]:
 def small_files(run: RunDir) -> list[Path]:
     """The files of a finished run that the store keeps, those present, DONE last."""
     files = [run.config, run.split, run.metadata, run.episodes, run.curriculum]
-    evaluations = [run.final_evaluation(s) for s in FINAL_LEVEL_SETS]
+    evaluations = [run.final_evaluation(s) for s in run.final_level_sets()]
     evaluations += [evaluation for _, evaluation in run.curve_evaluations()]
     for evaluation in evaluations:
         files += _eval_files(evaluation)
@@ -40,7 +40,7 @@ def small_files(run: RunDir) -> list[Path]:
 
 def is_complete(run: RunDir) -> bool:
     """Whether ``run`` finished training and has its final evaluation on every level set."""
-    return run.is_done() and all(run.final_evaluation(s).is_done() for s in FINAL_LEVEL_SETS)
+    return run.is_done() and all(run.final_evaluation(s).is_done() for s in run.final_level_sets())
 
 
 def _copy(source: Path, target: Path) -> None:

@@ -9,10 +9,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 from rainbow.config import RainbowConfig, get_preset
-from sonic_rgc.envs import EnvOptions
+from sonic_rgc.envs import EnvOptions, action_count
+from sonic_rgc.envs.wrappers import WarpFrame
 from sonic_rgc.errors import ConfigError, check_choice, check_non_negative_int, check_positive_int
+from sonic_rgc.levels import Split, load_split
 
-Backend = Literal["auto", "retro", "synthetic"]
+FRAME_SIZE = WarpFrame.SIZE
+"""Height and width of every observation frame."""
+
+Backend = Literal["auto", "retro", "synthetic", "ale"]
 
 
 POLICIES = ("greedy", "noisy")
@@ -32,16 +37,20 @@ class TrainConfig:
     curriculum_options: dict[str, Any] = field(default_factory=dict)
     """Options of the curriculum (fields of its options dataclass); unset fields take its defaults."""
     backend: Backend = "auto"
-    """``retro`` (the real games; needs the ROMs), ``synthetic`` (the procedural stand-in), or ``auto``:
-    retro when the split's game ROM is imported, else synthetic (the choice is printed and recorded)."""
+    """``retro`` (the real games; needs the ROMs), ``synthetic`` (the procedural stand-in), ``ale``
+    (Atari games under the Atari 100k protocol; ale-py ships the ROMs), or ``auto``: ale for a split
+    of Atari games, else retro when the split's game ROM is imported, else synthetic (the choice is
+    printed and recorded)."""
     preset: str = "cpu"
-    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel``, ``cpu``, ``cpu-short`` or
-    ``cpu-short-100k``."""
+    """Rainbow preset the ``rainbow`` fields start from: ``contest``, ``hessel``, ``cpu``, ``cpu-short``,
+    ``cpu-short-100k`` or ``der`` (Data-efficient Rainbow, for the Atari 100k benchmark)."""
     rainbow: RainbowConfig | None = None
     """The resolved Rainbow hyperparameters (the preset with any overrides applied); None takes the
     ``preset``'s own, so a config built in Python trains with the preset it records."""
     env: EnvOptions = field(default_factory=EnvOptions)
-    """Preprocessing options (backtracking, reward scale, sticky actions, time limit)."""
+    """Preprocessing options (backtracking, reward scale, sticky actions, time limit). On the ale
+    backend the run starts from the Atari 100k protocol instead, with the options you change applied
+    on top; config.json records what was used."""
     total_steps: int = 200_000
     """Training budget in agent steps of training episodes, summed over all environments."""
     charge_eval_steps: bool = False
@@ -115,6 +124,18 @@ class TrainConfig:
 def _flag(field_name: str) -> str:
     """The command-line option of a field: ``total_steps`` -> ``--total-steps``."""
     return f"--{field_name.replace('_', '-')}"
+
+
+def observation_shape(env: EnvOptions) -> tuple[int, int, int]:
+    """The agent's observation: ``frame_stack`` stacked 84x84 grayscale frames (every backend's)."""
+    return (env.frame_stack, FRAME_SIZE, FRAME_SIZE)
+
+
+def run_action_count(config: TrainConfig, split: Split | None = None) -> int:
+    """The agent's action count for a run of ``config`` (a resolved backend): Sonic's 7, or the Atari
+    game's minimal action set (all 18 for several games)."""
+    split = split if split is not None else load_split(config.split)
+    return action_count(config.backend, split.games, config.env)
 
 
 def learner_threads(requested: int) -> int:

@@ -390,15 +390,24 @@ class TrainingLoop:
             self._retry(lane)
             return
         r = result
+        # a lost life (ALE) ends the learner's episode with a terminal while the game goes on
+        cut = episode.is_train and not r.done and bool(r.info.get("life_lost"))
+        terminated = r.terminated or cut
         if lane.staged is not None:
-            lane.staged.add(action, r.reward, r.obs, r.terminated, r.truncated)
+            lane.staged.add(action, r.reward, r.obs, terminated, r.truncated)
+            if cut:
+                lane.staged.restart(r.obs)
         elif lane.handle is not None:
-            self.replay.add(lane.handle, action, r.reward, r.obs, r.terminated, r.truncated)
+            self.replay.add(lane.handle, action, r.reward, r.obs, terminated, r.truncated)
             self.counters.transitions_written += 1
             if r.done:
                 lane.handle = None
+            elif cut:
+                lane.handle = self.replay.start_episode(r.obs)
         if lane.tape is not None and lane.tape is not lane.staged:
-            lane.tape.add(action, r.reward, r.obs, r.terminated, r.truncated)
+            lane.tape.add(action, r.reward, r.obs, terminated, r.truncated)
+            if cut:
+                lane.tape.restart(r.obs)
         lane.obs = result.obs
         if result.done:
             self._finish(lane, result.info)

@@ -25,16 +25,22 @@ from tqdm import tqdm
 from rainbow.agent import RainbowAgent, resolve_device
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
-from sonic_rgc.envs import NUM_ACTIONS, EnvFactory
+from sonic_rgc.envs import BACKENDS, EnvFactory, backend_options
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError, check_choice
 from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
-from sonic_rgc.levels import Level, Split, load_split
+from sonic_rgc.levels import Level, Split, is_ale_game, load_split
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
 from sonic_rgc.seeding import TRAINER_STREAMS, derive_seed
 from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
-from sonic_rgc.train.config import TrainConfig, default_run_dir, learner_threads
+from sonic_rgc.train.config import (
+    TrainConfig,
+    default_run_dir,
+    learner_threads,
+    observation_shape,
+    run_action_count,
+)
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
 from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
 from sonic_rgc.train.metadata import run_metadata
@@ -43,9 +49,24 @@ from sonic_rgc.train.rundir import claim_run_dir, open_run_dir, write_static_fil
 
 
 def resolve_backend(requested: str, split: Split) -> tuple[str, str]:
-    """The backend to use and why: ``auto`` picks retro when every game of the split has its ROM."""
-    if check_choice("--backend", requested, ("auto", "retro", "synthetic")) != "auto":
+    """The backend to use and why: ``auto`` picks ale for Atari games, and for Sonic retro when every
+    game of the split has its ROM, else synthetic. Atari and Sonic levels never share a split."""
+    atari = [game for game in split.games if is_ale_game(game)]
+    if atari and len(atari) != len(split.games):
+        raise ConfigError(
+            f"split {split.name} mixes Atari games ({', '.join(atari)}) with Sonic games; a split "
+            "plays on one backend"
+        )
+    if check_choice("--backend", requested, ("auto", *BACKENDS)) != "auto":
+        if (requested == "ale") != bool(atari):
+            what = "Atari games" if atari else "Sonic levels"
+            raise ConfigError(
+                f"--backend {requested} cannot play split {split.name}: it holds {what}; "
+                f"use --backend {'ale' if atari else 'synthetic or retro'} (or auto)"
+            )
         return requested, f"--backend {requested} was requested"
+    if atari:
+        return "ale", "auto: the split holds Atari games (ale-py ships their ROMs)"
     missing = [game for game in split.games if not rom_available(game)]
     if missing:
         return (
@@ -66,9 +87,11 @@ def level_task_space(split: Split) -> TaskSpace:
 
 
 def resolve_config(config: TrainConfig, backend: str) -> TrainConfig:
-    """Fill in what the user left to defaults: the resolved backend and every curriculum option."""
+    """Fill in what the user left to defaults: the resolved backend, its preprocessing (the Atari
+    100k protocol on ale) and every curriculum option."""
     options = dataclasses.asdict(make_options(config.curriculum, config.curriculum_options or None))
-    return dataclasses.replace(config, backend=backend, curriculum_options=options).validate()
+    env = backend_options(backend, config.env)
+    return dataclasses.replace(config, backend=backend, env=env, curriculum_options=options).validate()
 
 
 def _split_csv(split: Split) -> str:
@@ -98,9 +121,12 @@ class TrainingSession:
             seeds["curriculum"],
             config.curriculum_options,
         )
-        obs_shape = (config.env.frame_stack, 84, 84)
         self.agent = RainbowAgent(
-            config.rainbow, NUM_ACTIONS, obs_shape, device=self.device, seed=seeds["agent"]
+            config.rainbow,
+            run_action_count(config, split),
+            observation_shape(config.env),
+            device=self.device,
+            seed=seeds["agent"],
         )
         self.worker_seed = seeds["workers"]
         self.eval_seed = seeds["evaluation"]
