@@ -350,3 +350,42 @@ def test_the_short_difficulty_is_refused_on_the_real_emulator(tmp_path: Path) ->
     assert result.returncode == 2, result.stderr
     assert "exists only on the synthetic backend" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "r").exists(), "a refused run left a run directory"
+
+
+@pytest.mark.slow
+def test_train_and_evaluate_a_real_atari_rom_with_the_der_preset(tmp_path: Path) -> None:
+    """The ale backend end to end: a one-game split, DER's preset, scored in game points."""
+    run_dir = tmp_path / "kungfu"
+    train = run(
+        [
+            *TRAIN,
+            *("--split", "atari100k-kungfumaster", "--backend", "ale", "--preset", "der"),
+            *("--curriculum", "joint", "--total-steps", "400", "--num-envs", "1", "--quiet"),
+            *("--rainbow.learning-starts-transitions", "200", "--rainbow.replay-capacity", "2000"),
+            *("--run-dir", str(run_dir)),
+        ]
+    )
+    assert train.returncode == 0, train.stderr
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["backend"] == "ale" and config["rainbow"]["encoder"] == "der"
+    assert config["env"]["noop_max"] == 30 and config["env"]["sticky_prob"] == 0.0
+    assert config["env"]["terminal_on_life_loss"] and config["env"]["clip_rewards"]
+    learning = json.loads((run_dir / "metadata.json").read_text())["learning"]
+    assert learning["updates"] == 400 - learning["learning_start_step"]
+    out = tmp_path / "eval"
+    evaluation = run(
+        [
+            *EVALUATE,
+            str(run_dir),
+            *("--levels", "train", "--episodes", "2", "--num-envs", "1", "--policy", "random"),
+            *("--out-dir", str(out)),
+        ]
+    )
+    assert evaluation.returncode == 0, evaluation.stderr
+    (level,) = rows(out / "levels.csv")
+    assert level["level"] == "ALE/KungFuMaster-v5/default" and level["completion_rate"] == "0.0"
+    episodes = rows(out / "episodes.csv")
+    # whole games in game points: KungFuMaster scores in hundreds, and random play loses 4 lives
+    assert all(float(e["contest_return"]) % 100 == 0 for e in episodes)
+    assert max(float(e["contest_return"]) for e in episodes) >= 100
+    assert "KungFuMaster" in evaluation.stdout

@@ -51,7 +51,11 @@ def test_states_of_the_installed_integrations() -> None:
 
 
 def test_shipped_splits_load_and_match_the_reference() -> None:
-    assert list_splits() == ["sonic1-split1", "sonic1-split2", "sonic2-split1", "sonic2-split2"]
+    atari = ["atari100k-freeway", "atari100k-kungfumaster", "atari100k-roadrunner"]
+    assert list_splits() == [*atari, "sonic1-split1", "sonic1-split2", "sonic2-split1", "sonic2-split2"]
+    for name in atari:  # one game each, its default flavour, nothing held out (the Atari 100k table)
+        game = load_split(name)
+        assert len(game.train) == 1 and game.train[0].state == "default" and not game.test
     s1 = load_split("sonic1-split1")
     assert (len(s1.train), len(s1.test), s1.games) == (13, 4, (SONIC1,))
     assert Level(SONIC1, "GreenHillZone.Act2") in s1.test

@@ -56,7 +56,7 @@ def test_cpu_short_100k_is_cpu_short_at_a_replay_ratio_of_four():
 
 
 def test_unknown_preset_lists_valid_names():
-    valid = "contest, cpu, cpu-short, cpu-short-100k, hessel"
+    valid = "contest, cpu, cpu-short, cpu-short-100k, der, hessel"
     with pytest.raises(RainbowError, match=rf"unknown Rainbow preset 'atari'.*{valid}"):
         get_preset("atari")
 
@@ -90,3 +90,15 @@ def test_presets_are_valid_configs():
     for name, preset in PRESETS.items():
         assert get_preset(name) is preset
         preset.validate()
+
+
+def test_der_preset_has_data_efficient_rainbows_published_settings():
+    der = get_preset("der")
+    assert (der.encoder, der.hidden_size, der.noisy_sigma0, der.num_atoms) == ("der", 256, 0.1, 51)
+    assert (der.v_min, der.v_max, der.n_step, der.gamma) == (-10.0, 10.0, 20, 0.99)
+    assert (der.update_period_steps, der.batch_size, der.target_update_steps) == (1, 32, 2_000)
+    assert (der.learning_rate, der.adam_eps, der.max_grad_norm) == (1e-4, 1.5e-4, 10.0)
+    assert (der.learning_starts_transitions, der.random_warmup) == (1_600, False)
+    assert der.replay_capacity == 100_000
+    assert (der.priority_alpha, der.priority_beta, der.priority_beta_final) == (0.5, 0.4, 1.0)
+    assert der.priority_beta_anneal_steps == 100_000 and der.noisy and der.dueling and der.double_q

@@ -108,3 +108,10 @@ def test_nature_encoder_matches_the_nature_dqn_layout():
         (64, 3, 1),
     ]
     assert net.hidden.in_features == 64 * 7 * 7 and net.hidden.out_features == 512
+
+
+def test_der_encoder_matches_data_efficient_rainbows_layout():
+    net = RainbowNetwork(RainbowConfig(encoder="der", hidden_size=256), num_actions=18, obs_shape=(4, 84, 84))
+    convs = [m for m in net.encoder if isinstance(m, torch.nn.Conv2d)]
+    assert [(c.out_channels, c.kernel_size[0], c.stride[0]) for c in convs] == [(32, 5, 5), (64, 5, 5)]
+    assert net.hidden.in_features == 576 and net.hidden.out_features == 256

@@ -73,3 +73,31 @@ def test_staging_copies_the_frames_it_keeps() -> None:
     replay = ReplayBuffer(100, SHAPE, n_step=1, gamma=0.9, prioritized=False, seed=0)
     staged.write_to(replay)
     assert int(replay.sample(1).next_obs[0, -1, 0, 0]) == 2
+
+
+def test_a_restart_writes_the_next_learners_episode_after_a_terminal():
+    """A lost life (ALE) cuts the learner's episode inside one staged game: two replay episodes."""
+    direct = ReplayBuffer(200, SHAPE, n_step=3, gamma=0.9, prioritized=False, seed=0)
+    staged = StagedEpisode(stack([1] * 4))
+    handle = direct.start_episode(stack([1] * 4))
+    frames = [1] * 4
+    for t in range(8):
+        frames = [*frames[1:], t + 2]
+        cut, last = t == 3, t == 7
+        direct.add(handle, 0, 1.0, stack(frames), cut or last, False)
+        staged.add(0, 1.0, stack(frames), cut or last, False)
+        if cut:
+            handle = direct.start_episode(stack(frames))
+            staged.restart(stack(frames))
+    assert staged.learner_episodes == 2
+    replay = ReplayBuffer(200, SHAPE, n_step=3, gamma=0.9, prioritized=False, seed=0)
+    assert staged.write_to(replay) == 8
+    assert replay.open_episodes == 0 and len(replay) == len(direct) == 8
+    for a, b in zip(everything(replay), everything(direct), strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+    batch = replay.transitions(replay.sampleable_indices())
+    # 3-step windows end at each life's terminal: returns of 1, 1+0.9 and 1+0.9+0.81 do not bootstrap
+    assert int((batch.discounts == 0).sum()) == 6
+    ends = np.sort(batch.returns[batch.discounts == 0])
+    np.testing.assert_allclose(ends, [1, 1, 1.9, 1.9, 2.71, 2.71], rtol=1e-6)
