@@ -110,3 +110,33 @@ class ClipReward(gym.RewardWrapper):
 
     def reward(self, reward: SupportsFloat) -> float:
         return float(np.clip(float(reward), -1.0, 1.0))
+
+
+BASELINE_POLICIES = ("random", "constant")
+"""Scripted baselines a trained agent is compared with: uniformly random actions, or one action
+every step (Freeway's always-UP, action 1, scores about 21 without learning anything)."""
+
+
+def play_baseline(
+    level: Level, policy: str, *, episodes: int, seed: int, action: int = 0
+) -> list[float]:
+    """The game scores of ``episodes`` whole games of ``level`` played by a scripted ``policy`` under
+    the Atari 100k protocol (the same env a trained agent is evaluated on)."""
+    from sonic_rgc.envs import ATARI_100K, make_env
+    from sonic_rgc.errors import check_choice, check_positive_int
+
+    check_choice("--policy", policy, BASELINE_POLICIES)
+    check_positive_int("--episodes", episodes)
+    env = make_env(level, backend="ale", seed=seed, options=ATARI_100K)
+    rng = np.random.default_rng(seed)
+    scores = []
+    for _ in range(episodes):
+        env.reset()
+        while True:
+            chosen = int(rng.integers(env.action_space.n)) if policy == "random" else action
+            _, _, terminated, truncated, info = env.step(chosen)
+            if terminated or truncated:
+                scores.append(float(info["episode"]["return"]))
+                break
+    env.close()
+    return scores
