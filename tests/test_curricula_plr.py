@@ -362,3 +362,26 @@ def test_simulation_moves_probability_to_the_highest_score_and_away_when_it_chan
     assert (p_old[switch + 15 :] < 0.1).all()
     assert (p_best[switch : switch + 60] > 0.8).any()
     assert (p_best[switch + 60 :] > 0.8).all()
+
+
+def test_power_without_staleness_keeps_a_zero_score_level_alive():
+    """The reference adds eps = 1e-3 to every score when staleness is off: a 0 is not a death sentence."""
+    seen = np.ones(3, dtype=bool)
+    scores = np.array([0.0, 1.0, 2.0])
+    p = score_distribution(scores, seen, "power", 1.0, staleness_coef=0.0)
+    weights = scores + 1e-3
+    np.testing.assert_allclose(p, weights / weights.sum())
+    assert p[0] > 0
+    # with staleness mixed in, the score weight of a 0 stays 0 (its staleness weight keeps it alive)
+    assert score_distribution(scores, seen, "power", 1.0, staleness_coef=0.1)[0] == 0.0
+
+
+def test_ties_are_broken_the_same_on_every_machine():
+    """The fixed rule, not numpy's default argsort (a SIMD sort on AVX2 that is not stable)."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        scores = rng.integers(0, 3, size=int(rng.integers(2, 20))).astype(float)
+        flipped_stable = np.flip(scores.argsort(kind="stable"))
+        expected = np.empty(scores.size, dtype=np.int64)
+        expected[flipped_stable] = np.arange(1, scores.size + 1)
+        np.testing.assert_array_equal(ranks(scores), expected)

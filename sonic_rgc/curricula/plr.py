@@ -11,11 +11,14 @@ learning potential is highest. The maths follows the paper and its reference imp
   ``rank`` (the paper's default) ``h = 1 / rank(S_i)``, the rank in descending order of score among
   all levels (unseen ones hold score 0 and take part, as in the reference, then get weight 0);
   ``power`` ``h = S_i`` (a negative score counts as 0: no learning potential).
-  **Ties** get distinct consecutive ranks, the level later in the split's order first. That is what
-  the reference's ``np.flip(scores.argsort())`` gives: numpy's default sort is stable on arrays of up
-  to 16 elements (this project's splits have 13-15 training levels), and flipping puts the later of
-  equal scores first; for longer arrays numpy's order of ties is unspecified, so here the rule is
-  fixed for any size.
+  With ``staleness_coef`` 0, ``power`` adds ``POWER_EPSILON`` (1e-3) to every score, as the
+  reference does, so a level whose score is 0 can still be replayed (with staleness mixed in, its
+  staleness weight keeps it alive instead).
+  **Ties** get distinct consecutive ranks, the level later in the split's order first: what the
+  reference's ``np.flip(scores.argsort())`` gives when the sort keeps equal scores in index order.
+  numpy's default ``argsort`` does not promise that (on a CPU with AVX2 or AVX-512 numpy 2 sorts with
+  a SIMD quicksort that is not stable, even on a handful of elements), so the reference's order of
+  ties depends on the machine; here the rule is fixed, by a stable lexicographic sort, for any size.
 - **Staleness**: every sampled episode adds 1 to every level's staleness and resets the chosen
   level's to 0, so a level's staleness is ``c - C_i``, the episodes sampled since it was last chosen;
   ``P_C(i) ∝ c - C_i`` over the seen levels; the replay distribution is
@@ -29,7 +32,7 @@ learning potential is highest. The maths follows the paper and its reference imp
   levels remain unseen.
 
 Where the reference has no answer, these rules apply: if the seen levels' score weights are all 0
-(e.g. ``power`` with every score 0) or their staleness all 0 (one seen level, just played),
+(e.g. ``power`` with every score 0 and staleness mixed in) or their staleness all 0 (one seen level, just played),
 ``P_S`` or ``P_C`` is uniform over the seen levels (the reference would divide by zero or give unseen
 levels staleness weight). Weights are computed in log space, so small temperatures do not underflow.
 The reference's mixing of max and mean scores (``max_score_coef``) and its partial-episode scores are
@@ -121,8 +124,12 @@ def _normalised(log_weights: np.ndarray, seen: np.ndarray) -> np.ndarray:
     return weights / weights.sum()
 
 
+POWER_EPSILON = 1e-3
+"""Added to every score by the ``power`` transform when staleness is off (the reference's ``eps``)."""
+
+
 def score_distribution(
-    scores: np.ndarray, seen: np.ndarray, transform: str, temperature: float
+    scores: np.ndarray, seen: np.ndarray, transform: str, temperature: float, *, staleness_coef: float = 0.1
 ) -> np.ndarray:
     """P_S: ``h(S_i) ** (1 / temperature)`` over the seen levels, normalised (0 for unseen ones)."""
     scores = np.asarray(scores, dtype=np.float64)
@@ -132,8 +139,9 @@ def score_distribution(
     if transform == "rank":
         log_h = -np.log(ranks(scores).astype(np.float64))
     elif transform == "power":
+        epsilon = POWER_EPSILON if staleness_coef == 0 else 0.0
         with np.errstate(divide="ignore"):
-            log_h = np.log(np.maximum(scores, 0.0))
+            log_h = np.log(np.maximum(scores, 0.0) + epsilon)
     else:
         raise ValueError(f"unknown score transform {transform!r}; expected one of {list(SCORE_TRANSFORMS)}")
     return _normalised(log_h / temperature, seen)
@@ -198,7 +206,9 @@ class PrioritizedLevelReplay(EpisodeCurriculum):
         if not self.seen.any():
             return np.zeros(self.num_arms)
         opts = self.options
-        p_score = score_distribution(self.scores, self.seen, opts.score_transform, opts.temperature)
+        p_score = score_distribution(
+            self.scores, self.seen, opts.score_transform, opts.temperature, staleness_coef=opts.staleness_coef
+        )
         p_stale = staleness_distribution(self.staleness, self.seen)
         return (1.0 - opts.staleness_coef) * p_score + opts.staleness_coef * p_stale
 
