@@ -33,8 +33,9 @@ learning potential is highest. The maths follows the paper and its reference imp
 
 Where the reference has no answer, these rules apply: if the seen levels' score weights are all 0
 (e.g. ``power`` with every score 0 and staleness mixed in) or their staleness all 0 (one seen level,
-just played), ``P_S`` or ``P_C`` is uniform over the seen levels (the reference would divide by zero or give unseen
-levels staleness weight). Weights are computed in log space, so small temperatures do not underflow.
+just played), ``P_S`` or ``P_C`` is uniform over the seen levels (the reference would divide by zero
+or give unseen levels staleness weight). Weights are computed in log space, so small temperatures do
+not underflow.
 The reference's mixing of max and mean scores (``max_score_coef``) and its partial-episode scores are
 left out: the trainer scores whole episodes.
 
