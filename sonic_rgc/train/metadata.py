@@ -17,6 +17,7 @@ _PACKAGES = (
     "numpy",
     "gymnasium",
     "stable-retro",
+    "ale-py",
     "opencv-python-headless",
     "tensorboard",
     "sonic-rgc",
