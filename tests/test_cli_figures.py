@@ -11,7 +11,15 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.cli.figures import main, main_figure2
-from sonic_rgc.results.testing import run_name, write_run, write_scored_sweep, write_sweep
+from sonic_rgc.results.testing import (
+    DAMAGED_RUN_FILES,
+    finished_sweep,
+    run_name,
+    write_run,
+    write_scored_sweep,
+    write_sweep,
+)
+from sonic_rgc.rundir import RunDir
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
@@ -174,3 +182,32 @@ def test_paths_that_cannot_be_written_or_read_are_one_line(tmp_path: Path) -> No
         assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert proc.stderr.startswith("error: ") and message in proc.stderr, proc.stderr
     assert not (tmp_path / "a-file").is_dir()
+
+
+@pytest.mark.parametrize("case", list(DAMAGED_RUN_FILES))
+def test_figure2_names_a_damaged_file_in_one_line_and_exits_2(
+    tmp_path: Path, case: str, capsys: pytest.CaptureFixture
+) -> None:
+    runs = finished_sweep(tmp_path / "sweep")
+    damage = DAMAGED_RUN_FILES[case]
+    path = damage.file(RunDir(runs[1]))
+    damage.spoil(path)
+    with pytest.raises(SystemExit) as exit_info:
+        main_figure2([str(tmp_path / "sweep"), "--out-dir", str(tmp_path / "figs"), "--reps", "20"])
+    assert exit_info.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"error: {path}") and damage.says in line, line
+    assert not (tmp_path / "figs").exists(), "a table was drawn without the damaged run"
+
+
+def test_figure2_lists_every_damaged_run_without_a_traceback(tmp_path: Path) -> None:
+    runs = [RunDir(run_dir) for run_dir in finished_sweep(tmp_path / "sweep", seeds=3)]
+    runs[0].split.write_bytes(runs[0].split.read_bytes()[:-4])
+    runs[2].final_evaluation("test").levels_csv.write_text("level,set,mean_return\nx,test,nan\n")
+    proc = run(str(REPO / "scripts" / "figure2.py"), str(tmp_path / "sweep"), "--reps", "20")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[0] == "error: 2 damaged files (restore them, or re-run what writes them):", proc.stderr
+    assert lines[1].startswith(f"  {runs[0].split} is cut short")
+    assert lines[2].startswith(f"  {runs[2].final_evaluation('test').levels_csv}, line 2: mean_return")
+    assert len(lines) == 3

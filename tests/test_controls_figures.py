@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import itertools
+import json
+import subprocess
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -11,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sonic_rgc.cli.controls import main as controls_main
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.figures import (
     FIGURES,
@@ -21,7 +25,8 @@ from sonic_rgc.controls.figures import (
     load_scores,
     summarise,
 )
-from sonic_rgc.results.errors import NoResultsError, ResultsError
+from sonic_rgc.results.errors import DamagedFilesError, NoResultsError, ResultsError
+from sonic_rgc.results.testing import cut
 
 EPISODES = {"pendulum": 4, "cartpole": 3, "ball": 3}
 """Episodes per setting in the fabricated files (few, to keep the stores small)."""
@@ -67,7 +72,7 @@ def write_agent(
         values = list(scores)
     run = store / "runs" / task / method / f"seed{seed:02d}"
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text("{}\n")
+    (run / "config.json").write_text(json.dumps({"task": task, "method": method, "seed": seed}) + "\n")
     variables = list(settings.TEST_GRIDS[task])
     header = [*variables, "episode", "return", "success", "error", "steps"]
     n = episodes or EPISODES[task]
@@ -384,3 +389,65 @@ def test_success_tables_name_each_methods_worst_setting_and_the_settings_at_half
     text = draw(store, "cartpole", tmp_path / "out")[3].read_text()
     assert "- Joint: 0.00 at cart_mass 2.5, pole_mass 0.9; at least 0.5 on 23 of 25 settings" in text
     assert "- RgC: 0.67 at cart_mass 0.5, pole_mass 0.1; at least 0.5 on 25 of 25 settings" in text
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+DAMAGED_AGENT_FILES = {
+    # case: (file of the agent, how it is damaged, what the one line says)
+    "config.json cut short": ("config.json", cut(5), "is not valid JSON"),
+    "config.json holding a list": ("config.json", lambda p: p.write_text("[]\n"), "holds a JSON list"),
+    "config.json of binary bytes": ("config.json", lambda p: p.write_bytes(b"\x8f\xff"), "not valid JSON"),
+    "config.json of another agent": (
+        "config.json", lambda p: p.write_text(p.read_text().replace('"seed": 4', '"seed": 5')),
+        "is the config of task 'pendulum', method 'rgc', seed 5, not of the agent its folder names",
+    ),
+    "evaluation.csv of binary bytes": ("evaluation.csv", lambda p: p.write_bytes(b"\x80\x81"), "is not text"),
+    "evaluation.csv with NUL bytes": ("evaluation.csv", lambda p: p.write_bytes(b"mass\x00\n"), "NUL bytes"),
+    "evaluation.csv cut mid-row": ("evaluation.csv", cut(2), "is cut short"),
+    "metadata.json holding a list": ("metadata.json", lambda p: p.write_text("[1]\n"), "holds a JSON list"),
+    "metadata.json without updates": ("metadata.json", lambda p: p.write_text("{}\n"), "no learning.updates"),
+}  # fmt: skip
+"""Damaged files of a stored agent (issue 33: the configs and the binary evaluation.csv gave tracebacks)."""
+
+
+@pytest.mark.parametrize("case", list(DAMAGED_AGENT_FILES))
+def test_draw_names_a_damaged_file_in_one_line_and_exits_2(
+    tmp_path: Path, case: str, capsys: pytest.CaptureFixture
+) -> None:
+    store = tmp_path / "store"
+    write_agent(store, "pendulum", "joint", 0, 0.5)
+    bad = write_agent(store, "pendulum", "rgc", 4, 0.5)
+    (bad / "metadata.json").write_text('{"learning": {"updates": 39001}}\n')
+    name, spoil, says = DAMAGED_AGENT_FILES[case]
+    spoil(bad / name)
+    with pytest.raises(SystemExit) as exit_info:
+        controls_main(["draw", "pendulum", "--store", str(store)])
+    assert exit_info.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"error: {bad / name}") and says in line, line
+    assert not list(store.glob("figure3.*")), "a figure was drawn without the damaged agent"
+
+
+def test_a_damaged_store_is_one_line_from_the_script_without_a_traceback(tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    bad = write_agent(store, "ball", "joint", 0, 0.5)
+    (bad / "evaluation.csv").write_bytes(bytes(range(128, 256)))
+    cmd = [sys.executable, str(REPO / "scripts" / "controls.py"), "draw", "ball", "--store", str(store)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.splitlines() == [
+        f"error: {bad / 'evaluation.csv'} is not text (byte 0 is not UTF-8); restore or re-create it"
+    ]
+
+
+def test_every_damaged_agent_is_named_in_one_error(tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    agents = [write_agent(store, "ball", method, seed, 0.3) for method in ("joint", "rgc") for seed in (0, 1)]
+    (agents[0] / "config.json").write_text("[]")
+    (agents[3] / "evaluation.csv").write_bytes(b"\xff")
+    with pytest.raises(DamagedFilesError) as info:
+        load_scores(store, "ball")
+    assert [problem.split(" ")[0] for problem in info.value.problems] == [
+        str(agents[0] / "config.json"), str(agents[3] / "evaluation.csv"),
+    ]  # fmt: skip

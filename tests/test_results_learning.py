@@ -5,11 +5,13 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from sonic_rgc.cli.figures import main_learning
 from sonic_rgc.results.errors import ResultsError
 from sonic_rgc.results.learning import (
     agents_needed,
@@ -21,7 +23,15 @@ from sonic_rgc.results.learning import (
     training_windows,
 )
 from sonic_rgc.results.load import load_sweep
-from sonic_rgc.results.testing import write_levels_csv, write_run, write_sweep
+from sonic_rgc.results.testing import (
+    DAMAGED_RUN_FILES,
+    Damage,
+    cut,
+    finished_sweep,
+    write_levels_csv,
+    write_run,
+    write_sweep,
+)
 from sonic_rgc.rundir import EPISODE_COLUMNS, RunDir
 
 REPO = Path(__file__).resolve().parents[1]
@@ -170,3 +180,64 @@ def test_one_agent_gets_its_tables_but_no_power_analysis(tmp_path: Path) -> None
     report = (tmp_path / "sweep" / "figures" / "report.md").read_text()
     assert "| toy-split | 1 | 400 | 200 [200, 200] |" in report  # no random play given: its columns say "-"
     assert "| toy-split | 1 agent: no spread to resample | - | - | - |" in report
+
+
+def _joint_sweep_with_episodes(root: Path) -> list[RunDir]:
+    runs = [RunDir(run_dir) for run_dir in finished_sweep(root)]
+    for run in runs:
+        write_episodes(run.root, [(200, "train", 10.0, 1), (900, "train", 80.0, 1)])
+        write_eval_episodes(run.root, "test", {"B.Act1": [2.0, 4.0]})
+    return runs
+
+
+def _replace(old: str, new: str) -> Callable[[Path], object]:
+    return lambda path: path.write_text(path.read_text().replace(old, new))
+
+
+def _episodes(run: RunDir) -> Path:
+    return run.episodes
+
+
+LEARNING_FILES = {
+    "episodes.csv of binary bytes": Damage(_episodes, lambda p: p.write_bytes(b"\xfe" * 9), "is not text"),
+    "episodes.csv cut mid-row": Damage(_episodes, cut(2), "is cut short"),
+    "a NaN training return": Damage(_episodes, _replace(",80.0,", ",NaN,"), ", line 3: return is 'NaN'"),
+    "a step that is not a count": Damage(_episodes, _replace("\n900,", "\n9e2,"), "step '9e2' is not"),
+    "an infinite completion rate": Damage(
+        lambda run: run.final_evaluation("train").levels_csv, _replace(",0.0,4500", ",inf,4500"),
+        "completion_rate is 'inf'",
+    ),
+    "evaluation episodes of binary bytes": Damage(
+        lambda run: run.final_evaluation("test").episodes_csv, lambda p: p.write_bytes(b"\xff"), "not text"
+    ),
+}  # fmt: skip
+"""Files the report reads beyond the ones load_sweep does, and how they are damaged."""
+
+
+@pytest.mark.parametrize("case", [*DAMAGED_RUN_FILES, *LEARNING_FILES])
+def test_the_cli_names_a_damaged_file_in_one_line_and_exits_2(
+    tmp_path: Path, case: str, capsys: pytest.CaptureFixture
+) -> None:
+    runs = _joint_sweep_with_episodes(tmp_path / "sweep")
+    damage = DAMAGED_RUN_FILES[case] if case in DAMAGED_RUN_FILES else LEARNING_FILES[case]
+    path = damage.file(runs[1])
+    damage.spoil(path)
+    with pytest.raises(SystemExit) as exit_info:
+        main_learning([str(tmp_path / "sweep"), "--out-dir", str(tmp_path / "out"), "--reps", "20"])
+    assert exit_info.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"error: {path}") and damage.says in line, line
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_cli_lists_every_damaged_run_without_a_traceback(tmp_path: Path) -> None:
+    runs = _joint_sweep_with_episodes(tmp_path / "sweep")
+    for run in runs:
+        run.episodes.write_bytes(run.episodes.read_bytes() + b"\x00")
+    cmd = [sys.executable, str(REPO / "scripts" / "learning.py"), str(tmp_path / "sweep"), "--reps", "20"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.splitlines() == [
+        "error: 2 damaged files (restore them, or re-run what writes them):",
+        *(f"  {run.episodes} is not text (it holds NUL bytes); restore or re-create it" for run in runs),
+    ]

@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.results import NotASweepError, ResultsError, load_sweep
-from sonic_rgc.results.testing import run_name, write_run, write_sweep
+from sonic_rgc.results.errors import DamagedFilesError
+from sonic_rgc.results.testing import DAMAGED_RUN_FILES, finished_sweep, run_name, write_run, write_sweep
+from sonic_rgc.rundir import RunDir
 
 
 def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> None:
@@ -184,3 +186,49 @@ def test_first_seeds_outside_the_sweeps_seeds_is_an_error_that_says_the_range(
     write_sweep(tmp_path, [("toy-split", "joint", 0), ("toy-split", "joint", 1)])
     with pytest.raises(ResultsError, match=r"has 2 seeds \(0-1\); give a number from 1 to 2"):
         load_sweep(tmp_path, first_seeds=first_seeds)
+
+
+@pytest.mark.parametrize("case", list(DAMAGED_RUN_FILES))
+@pytest.mark.parametrize("planned", [True, False], ids=["sweep", "folder of runs"])
+def test_a_damaged_file_is_named_with_what_is_wrong_and_its_run_is_not_dropped(
+    tmp_path: Path, case: str, planned: bool
+) -> None:
+    runs = finished_sweep(tmp_path)
+    if not planned:
+        (tmp_path / "sweep.json").unlink()
+        for run_dir in runs:
+            run_dir.rename(tmp_path / run_dir.name)
+        runs = [tmp_path / run_dir.name for run_dir in runs]
+    damage = DAMAGED_RUN_FILES[case]
+    path = damage.file(RunDir(runs[1]))
+    damage.spoil(path)
+    with pytest.raises(DamagedFilesError) as info:
+        load_sweep(tmp_path)
+    (problem,) = info.value.problems
+    assert problem.startswith(str(path)) and damage.says in problem, problem
+    assert str(info.value) == problem and "\n" not in problem
+
+
+def test_every_damaged_file_of_every_run_is_named_in_one_error(tmp_path: Path) -> None:
+    runs = [RunDir(run_dir) for run_dir in finished_sweep(tmp_path, seeds=3)]
+    runs[0].config.write_text("[]")
+    runs[0].metadata.write_text("[]")
+    runs[2].final_evaluation("test").levels_csv.write_bytes(b"\xff")
+    runs[2].final_evaluation("train").levels_csv.write_text("level,mean_return\nx,NaN\n")
+    with pytest.raises(DamagedFilesError) as info:
+        load_sweep(tmp_path)
+    named = [problem.split(" ", 1)[0].removesuffix(",") for problem in info.value.problems]
+    assert named == [
+        str(runs[0].config), str(runs[0].metadata),
+        str(runs[2].final_evaluation("train").levels_csv), str(runs[2].final_evaluation("test").levels_csv),
+    ]  # fmt: skip
+    assert str(info.value).splitlines()[0].startswith("4 damaged files")
+
+
+def test_a_levels_csv_holding_a_level_the_split_lacks_means_the_split_was_cut(tmp_path: Path) -> None:
+    (run_dir,) = finished_sweep(tmp_path, seeds=1)
+    (run_dir / "split.csv").write_text(
+        "game,state,set\nSonicTheHedgehog-Genesis,A.Act1,train\nSonicTheHedgehog-Genesis,B.Act1,test\n"
+    )  # A.Act2 lost at a row boundary: the training score would be A.Act1's alone
+    with pytest.raises(DamagedFilesError, match=r"split.csv lacks level\(s\) .*A.Act2 that the run's"):
+        load_sweep(tmp_path)

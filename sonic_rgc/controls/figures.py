@@ -29,7 +29,6 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
 import re
 from collections.abc import Sequence
@@ -43,8 +42,9 @@ from scipy import stats
 from sonic_rgc.controls import settings
 from sonic_rgc.errors import check_positive_int
 from sonic_rgc.fsutil import atomic_write_text, ensure_dir
-from sonic_rgc.results.errors import NoResultsError, ResultsError
+from sonic_rgc.results.errors import NoResultsError, ResultsError, damaged
 from sonic_rgc.results.figures import mean_band, save_figure
+from sonic_rgc.results.load import Damages, read_json_object, read_text
 from sonic_rgc.rundir import CONTROLS_EVALUATION, ControlsRunDir
 from sonic_rgc.seeding import derived_rng
 
@@ -175,24 +175,25 @@ def _match_setting(
 
 
 def _parse_value(path: Path, line: int, column: str, text: str | None, metric: str) -> float:
-    """A metric cell as a float, or a ResultsError naming the file, the line and what is wrong."""
-    where = f"{path}, line {line}"
+    """A metric cell as a float, or a DamagedFilesError naming the file, the line and what is wrong."""
+    where = f", line {line}:"
     try:
         value = float(text or "")
     except ValueError:
-        raise ResultsError(f"{where}: {column} is {text!r}, not a number") from None
+        raise damaged(path, f"{where} {column} is {text!r}, not a number") from None
     if metric == "success" and value not in (0.0, 1.0):
-        raise ResultsError(f"{where}: success is {text!r}; it must be 1 or 0")
+        raise damaged(path, f"{where} success is {text!r}; it must be 1 or 0")
     if metric == "error" and not (math.isfinite(value) and value >= 0):
-        raise ResultsError(f"{where}: error is {text!r}; it must be a finite distance >= 0 (metres)")
+        raise damaged(path, f"{where} error is {text!r}; it must be a finite distance >= 0 (metres)")
     return value
 
 
 def read_agent(path: Path, task: str) -> np.ndarray:
     """One agent's score per test setting (grid order) from its evaluation.csv.
 
-    Raises ResultsError naming the file for a missing column, an unparseable cell, a setting outside
-    the test grid, an episode listed twice or a test setting with no episode.
+    Raises a DamagedFilesError naming the file when it is not text or is cut short (its last line has
+    no end), and for a missing column, an unparseable cell, a setting outside the test grid, an
+    episode listed twice or a test setting with no episode.
     """
     variables, grid = grid_settings(task)
     metric = METRICS[task]
@@ -200,58 +201,79 @@ def read_agent(path: Path, task: str) -> np.ndarray:
     totals = np.zeros(len(grid))
     counts = np.zeros(len(grid), dtype=int)
     seen: set[tuple[int, int]] = set()
+    text = read_text(path)
+    if text and not text.endswith("\n"):  # the loop ends every row with one: a cut-off copy
+        raise damaged(path, "is cut short: its last line has no end; re-evaluate the agent or restore it")
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            missing = [c for c in (*variables, "episode", metric) if c not in (reader.fieldnames or ())]
-            if missing:
-                raise ResultsError(
-                    f"{path} lacks the column(s) {', '.join(missing)} (it has "
-                    f"{','.join(reader.fieldnames or ()) or 'no header'}); a {task} evaluation.csv needs "
-                    f"{','.join(variables)},episode,{metric}: re-evaluate the agent"
+        reader = csv.DictReader(io.StringIO(text))
+        missing = [c for c in (*variables, "episode", metric) if c not in (reader.fieldnames or ())]
+        if missing:
+            raise damaged(
+                path,
+                f"lacks the column(s) {', '.join(missing)} (it has "
+                f"{','.join(reader.fieldnames or ()) or 'no header'}); a {task} evaluation.csv needs "
+                f"{','.join(variables)},episode,{metric}: re-evaluate the agent",
+            )
+        for row in reader:
+            line = reader.line_num
+            try:
+                values = tuple(float(row[v] or "") for v in variables)
+                episode = int(row["episode"] or "")
+            except ValueError:
+                raise damaged(path, f", line {line}: a setting or episode is not a number ({row})") from None
+            index = _match_setting(values, grid, exact)
+            if index is None:
+                test_grid = "; ".join(f"{k}: {list(v)}" for k, v in settings.TEST_GRIDS[task].items())
+                raise damaged(
+                    path,
+                    f", line {line}: setting {_format_setting(variables, values)} is not in the "
+                    f"{task} test grid ({test_grid})",
                 )
-            for row in reader:
-                line = reader.line_num
-                try:
-                    values = tuple(float(row[v] or "") for v in variables)
-                    episode = int(row["episode"] or "")
-                except ValueError:
-                    raise ResultsError(
-                        f"{path}, line {line}: a setting or episode cell is not a number ({row})"
-                    ) from None
-                index = _match_setting(values, grid, exact)
-                if index is None:
-                    test_grid = "; ".join(f"{k}: {list(v)}" for k, v in settings.TEST_GRIDS[task].items())
-                    raise ResultsError(
-                        f"{path}, line {line}: setting {_format_setting(variables, values)} is not in the "
-                        f"{task} test grid ({test_grid})"
-                    )
-                if (index, episode) in seen:
-                    raise ResultsError(
-                        f"{path}, line {line}: episode {episode} of "
-                        f"{_format_setting(variables, grid[index])} appears twice"
-                    )
-                seen.add((index, episode))
-                totals[index] += _parse_value(path, line, metric, row[metric], metric)
-                counts[index] += 1
-    except OSError as exc:
-        raise ResultsError(f"cannot read {path}: {exc.strerror or exc}") from None
+            if (index, episode) in seen:
+                raise damaged(
+                    path,
+                    f", line {line}: episode {episode} of "
+                    f"{_format_setting(variables, grid[index])} appears twice",
+                )
+            seen.add((index, episode))
+            totals[index] += _parse_value(path, line, metric, row[metric], metric)
+            counts[index] += 1
+    except csv.Error as exc:
+        raise damaged(path, f"is not a readable CSV file ({exc}); re-evaluate or restore it") from None
     absent = [grid[i] for i in np.flatnonzero(counts == 0)]
     if absent:
         shown = "; ".join(_format_setting(variables, s) for s in absent[:5])
         more = f" and {len(absent) - 5} more" if len(absent) > 5 else ""
-        raise ResultsError(
-            f"{path} has no episode on {len(absent)} of the {len(grid)} test settings ({shown}{more}): "
-            "every finished agent must be evaluated on the whole test grid; re-evaluate it"
+        raise damaged(
+            path,
+            f"has no episode on {len(absent)} of the {len(grid)} test settings ({shown}{more}): "
+            "every finished agent must be evaluated on the whole test grid; re-evaluate it",
         )
     return totals / counts
+
+
+def _check_config(run: Path, task: str, method: str) -> None:
+    """A finished agent's stored config.json must be the config of the agent its folder names: a
+    damaged or misfiled one would count another agent (or none) among the method's."""
+    path = ControlsRunDir(run).config
+    config = read_json_object(path)
+    said = (config.get("task"), config.get("method"), config.get("seed"))
+    folder = (task, method, int(run.name[len("seed") :]))
+    if said != folder:
+        raise damaged(
+            path,
+            f"is the config of task {said[0]!r}, method {said[1]!r}, seed {said[2]!r}, not of the agent "
+            f"its folder names ({task}/{method}/{run.name}); restore it or move the agent to its folder",
+        )
 
 
 def load_scores(store: Path, task: str) -> TaskScores:
     """Read every finished agent of ``task`` in the store; unfinished run folders are counted, not read.
 
-    Raises NoResultsError when the store has no ``runs/<task>`` folder or no finished agent, and
-    ResultsError for an unknown task or a malformed evaluation.csv.
+    Raises NoResultsError when the store has no ``runs/<task>`` folder or no finished agent,
+    ResultsError for an unknown task, and one DamagedFilesError naming every damaged file of every
+    finished agent (evaluation.csv, config.json, metadata.json): an agent that cannot be read is
+    listed, never left out.
     """
     variables, grid = grid_settings(task)
     store = Path(store)
@@ -267,6 +289,7 @@ def load_scores(store: Path, task: str) -> TaskScores:
     seeds: dict[str, list[str]] = {}
     unfinished: dict[str, int] = {}
     updates: dict[str, list[int]] = {}
+    damages = Damages()
     method_dirs = {p.name: p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")}
     for method in order_methods(list(method_dirs)):
         runs = sorted(
@@ -275,10 +298,15 @@ def load_scores(store: Path, task: str) -> TaskScores:
         )
         finished = [p for p in runs if (p / EVALUATION_CSV).is_file()]
         unfinished[method] = len(runs) - len(finished)
-        if finished:
-            scores[method] = np.stack([read_agent(p / EVALUATION_CSV, task) for p in finished])
+        for p in finished:
+            damages.attempt(_check_config, p, task, method)
+        agents = [damages.attempt(read_agent, p / EVALUATION_CSV, task) for p in finished]
+        made = [damages.attempt(_updates, p) for p in finished if ControlsRunDir(p).metadata.is_file()]
+        if finished and not damages.problems:
+            scores[method] = np.stack(agents)
             seeds[method] = [p.name for p in finished]
-            updates[method] = [_updates(p) for p in finished if ControlsRunDir(p).metadata.is_file()]
+            updates[method] = made
+    damages.check()
     if not scores:
         pending = sum(unfinished.values())
         why = f" ({pending} run folder(s) have no {EVALUATION_CSV} yet)" if pending else ""
@@ -289,12 +317,13 @@ def load_scores(store: Path, task: str) -> TaskScores:
 
 
 def _updates(run: Path) -> int:
-    """The updates an agent made, from its metadata.json (a ResultsError if it does not say)."""
+    """The updates an agent made, from its metadata.json (a DamagedFilesError if it does not say)."""
     path = ControlsRunDir(run).metadata
-    try:
-        return int(json.loads(path.read_text())["learning"]["updates"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ResultsError(f"{path}: no learning.updates ({exc}); retrain the agent") from None
+    learning = read_json_object(path).get("learning")
+    updates = learning.get("updates") if isinstance(learning, dict) else None
+    if not isinstance(updates, int) or isinstance(updates, bool):
+        raise damaged(path, f"has no learning.updates (learning is {learning!r}); retrain the agent")
+    return updates
 
 
 def _row(

@@ -28,7 +28,15 @@ from matplotlib.figure import Figure
 from sonic_rgc.errors import check_positive_int
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, pool_curve_points, save_figure
-from sonic_rgc.results.load import RunResult, SweepResults, read_level_returns, read_rows, training_windows
+from sonic_rgc.results.load import (
+    RunResult,
+    SweepResults,
+    number,
+    read_each,
+    read_level_returns,
+    read_rows,
+    training_windows,
+)
 from sonic_rgc.rundir import RunDir
 
 TRAIN, TEST = "train", "test"
@@ -90,8 +98,9 @@ class SplitReport:
 
 def _completed_share(run: RunResult) -> float:
     """Share of the run's training levels with a completion in the final evaluation."""
-    rows = read_rows(RunDir(run.path).final_evaluation(TRAIN).levels_csv, ("completion_rate",))
-    return sum(float(r["completion_rate"]) > 0 for r in rows) / len(rows)
+    path = RunDir(run.path).final_evaluation(TRAIN).levels_csv
+    rows = read_rows(path, ("completion_rate",))
+    return sum(number(path, r, "completion_rate") > 0 for r in rows) / len(rows)
 
 
 def episode_noise_variance(run: RunResult, level_set: str) -> float | None:
@@ -104,7 +113,7 @@ def episode_noise_variance(run: RunResult, level_set: str) -> float | None:
         return None
     by_level: dict[str, list[float]] = {}
     for row in read_rows(path, ("level", "contest_return")):
-        by_level.setdefault(row["level"], []).append(float(row["contest_return"]))
+        by_level.setdefault(row["level"], []).append(number(path, row, "contest_return"))
     if not by_level or min(len(v) for v in by_level.values()) < 2:
         return None
     total = sum(float(np.var(v, ddof=1)) / len(v) for v in by_level.values())
@@ -120,6 +129,12 @@ def read_random_play(levels_csv: Path) -> RandomPlay:
             raise ResultsError(f"{levels_csv}: no {level_set} levels; evaluate random play with --levels all")
         means[level_set] = float(np.mean(list(returns[level_set].values())))
     return RandomPlay(means[TRAIN], means[TEST])
+
+
+def _run_files(run: RunResult, windows: int) -> tuple[list[float | None], float, float | None]:
+    """What the report reads of a run beyond its scores: its training windows, the share of training
+    acts it completed and the evaluation episodes' part of its held-out variance."""
+    return training_windows(run, windows), _completed_share(run), episode_noise_variance(run, TEST)
 
 
 def _band(values: Sequence[float], reps: int, rng: np.random.Generator) -> Band:
@@ -144,7 +159,8 @@ def split_report(
         raise NoResultsError("no finished runs to report on")
     rng = np.random.default_rng(seed)
     total_steps = max(run.total_steps or 0 for run in runs)
-    per_run = [training_windows(run, windows) for run in runs]
+    read = read_each(runs, lambda run: _run_files(run, windows))  # one error names every damaged file
+    per_run = [windows_of_run for windows_of_run, _, _ in read]
     tests = dict(pool_curve_points([run.curve for run in runs], total_steps))
     curve = []
     for k in range(windows):
@@ -160,7 +176,7 @@ def split_report(
         )
     train_scores = np.array([run.score(TRAIN) for run in runs])
     test_scores = np.array([run.score(TEST) for run in runs])
-    noise = [episode_noise_variance(run, TEST) for run in runs]
+    noise = [variance for _, _, variance in read]
     return SplitReport(
         split=runs[0].split,
         agents=len(runs),
@@ -168,7 +184,7 @@ def split_report(
         train=_band(train_scores, reps, rng),
         test=_band(test_scores, reps, rng),
         ratio=ratio_band(test_scores, train_scores, reps, rng),
-        completed_share=_band([_completed_share(run) for run in runs], reps, rng),
+        completed_share=_band([share for _, share, _ in read], reps, rng),
         test_scores=tuple(float(s) for s in test_scores),
         test_episode_variance=None if None in noise else float(np.mean(noise)),
         updates=tuple(run.updates for run in runs),

@@ -3,21 +3,31 @@
 Only what the evaluation wrote is read (``eval/final-<set>/levels.csv`` and the learning-curve points
 ``eval/step_<N>-test/levels.csv``), checked against the run's ``split.csv``: a run whose results are
 absent or cover only some of its levels is *reported* as missing (with what is missing), never
-silently dropped, so a half-finished sweep cannot pass for a finished one.
+silently dropped, so a half-finished sweep cannot pass for a finished one. A file that is there but
+damaged (cut short, not text, a JSON of the wrong kind, a score that is not a finite number) stops the
+read instead, with one line per damaged file of every run (:class:`DamagedFilesError`): guessing what
+such a file meant would draw a figure from runs other than the ones on disk.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
+import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from sonic_rgc.results.errors import NotASweepError, ResultsError
+from sonic_rgc.fsutil import os_reason
+from sonic_rgc.results.errors import DamagedFilesError, NotASweepError, ResultsError, damaged
 from sonic_rgc.rundir import CONFIG, CURVE_LEVEL_SET, FINAL_LEVEL_SETS, RunDir
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
 
 JOINT_LABEL = "joint"
 """The label every other curriculum is normalised by (Joint = 1.0)."""
@@ -170,61 +180,160 @@ def level_state(level: str) -> str:
     return _level_key(level)[1]
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # binary bytes are not JSON either
-        raise ResultsError(f"{path} is not valid JSON ({exc}); rewrite or remove it") from None
+class Damages:
+    """The damaged files met while reading many of them, so that one error names them all."""
+
+    def __init__(self) -> None:
+        self.problems: list[str] = []
+
+    def attempt(self, read: Callable[..., _R], *args: Any) -> _R | None:
+        """``read(*args)``, or None when it met damaged files (they are noted)."""
+        try:
+            return read(*args)
+        except DamagedFilesError as exc:
+            self.problems.extend(exc.problems)
+            return None
+
+    def check(self) -> None:
+        """Raise the DamagedFilesError of every damaged file noted, if any was."""
+        if self.problems:
+            raise DamagedFilesError(self.problems)
 
 
-def read_rows(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
-    """The rows of a CSV file the harness wrote; ResultsError if it cannot be read or lacks a
-    ``required`` column."""
+def read_each(items: Iterable[_T], read: Callable[[_T], _R]) -> list[_R]:
+    """``read(item)`` of every item in order; if some meet damaged files, one error naming all of them."""
+    damages = Damages()
+    outcomes = [damages.attempt(read, item) for item in items]
+    damages.check()
+    return outcomes  # type: ignore[return-value]  # no None left: every read succeeded
+
+
+def read_text(path: Path, kind: str = "text") -> str:
+    """The whole text of a file the harness wrote; a DamagedFilesError if it cannot be read or is not
+    text (binary bytes, NUL bytes), saying it is not ``kind``."""
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            absent = [c for c in required if c not in (reader.fieldnames or ())]
-            if absent:
-                raise ResultsError(
-                    f"{path} lacks the column(s) {', '.join(absent)}; it is not a file written by "
-                    "sonic-rgc (re-run the evaluation or training that writes it)"
-                )
-            return list(reader)
+        data = path.read_bytes()
     except OSError as exc:
-        raise ResultsError(f"cannot read {path}: {exc}") from exc
+        raise damaged(path, f"cannot be read ({os_reason(exc)})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        where = f"byte {exc.start} is not UTF-8"
+        raise damaged(path, f"is not {kind} ({where}); restore or re-create it") from None
+    if "\x00" in text:
+        raise damaged(path, f"is not {kind} (it holds NUL bytes); restore or re-create it")
+    return text
+
+
+def read_json(path: Path) -> Any:
+    """The JSON a file holds; a DamagedFilesError if it is not text or not valid JSON."""
+    try:
+        return json.loads(read_text(path, "valid JSON"))
+    except json.JSONDecodeError as exc:
+        raise damaged(path, f"is not valid JSON ({exc}); restore or re-create it") from None
+
+
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object a file holds (config.json, metadata.json); a DamagedFilesError for anything
+    else: a JSON list is as unreadable as a cut-off file, since no field can be looked up in it."""
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise damaged(
+            path, f"holds a JSON {type(data).__name__}, not an object; it is not the file the harness wrote"
+        )
+    return data
+
+
+class Row(dict[str, str]):
+    """One CSV row by column, and the line of the file it was read from (which the messages name)."""
+
+    def __init__(self, values: Iterable[tuple[str, str]], line: int) -> None:
+        super().__init__(values)
+        self.line = line
+
+
+def read_rows(path: Path, required: tuple[str, ...]) -> list[Row]:
+    """The rows of a CSV file the harness wrote.
+
+    A DamagedFilesError if it cannot be read, is not text, lacks a ``required`` column, has a row
+    with more or fewer fields than its header, or does not end with a newline (the harness ends
+    every line with one, so a file without it was cut short mid-row).
+    """
+    text = read_text(path)
+    if text and not text.endswith("\n"):
+        raise damaged(path, "is cut short: its last line has no end; restore or re-create it")
+    try:
+        lines = csv.reader(io.StringIO(text))
+        header = next(lines, [])
+        absent = [c for c in required if c not in header]
+        if absent:
+            raise damaged(
+                path,
+                f"lacks the column(s) {', '.join(absent)}; it is not a file written by sonic-rgc "
+                "(re-run the evaluation or training that writes it)",
+            )
+        rows = []
+        for cells in lines:
+            if not cells:
+                continue  # a blank line, as csv.DictReader skips them
+            if len(cells) != len(header):
+                raise damaged(
+                    path,
+                    f", line {lines.line_num} has {len(cells)} fields, not the header's {len(header)} "
+                    "(a row cut short or run together); restore or re-create it",
+                )
+            rows.append(Row(zip(header, cells, strict=True), lines.line_num))
+    except csv.Error as exc:
+        raise damaged(path, f"is not a readable CSV file ({exc}); restore or re-create it") from None
+    return rows
+
+
+def number(path: Path, row: Row, column: str) -> float:
+    """A row's cell as a finite float; a DamagedFilesError naming the line otherwise (NaN and infinity
+    included: no score the harness writes is either, and one would poison every mean it enters)."""
+    text = row[column]
+    try:
+        value = float(text)
+    except ValueError:
+        raise damaged(path, f", line {row.line}: {column} {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise damaged(path, f", line {row.line}: {column} is {text!r}, not a finite number")
+    return value
+
+
+def count(path: Path, row: Row, column: str) -> int:
+    """A row's cell as a non-negative integer; a DamagedFilesError naming the line otherwise."""
+    text = row[column]
+    if not (text.isascii() and text.isdigit()):
+        raise damaged(path, f", line {row.line}: {column} {text!r} is not a whole number >= 0")
+    return int(text)
 
 
 def _read_split(run_dir: RunDir) -> dict[str, list[tuple[str, str]]]:
-    """The run's levels per set, as (game without version, state) keys, in the split's order."""
+    """The run's levels per set, as (game without version, state) keys, in the split's order.
+
+    The trainer wrote the file from a validated split, so anything else it holds (a set that is not
+    train or test, an empty name, no training level) means the file was damaged since.
+    """
+    path = run_dir.split
     levels: dict[str, list[tuple[str, str]]] = {s: [] for s in FINAL_LEVEL_SETS}
-    for row in read_rows(run_dir.split, ("game", "state", "set")):
-        if row["set"] in levels:
-            levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
+    for row in read_rows(path, ("game", "state", "set")):
+        if row["set"] not in levels or not row["game"] or not row["state"]:
+            raise damaged(
+                path,
+                f", line {row.line} is not a level of the run's split ({','.join(row.values())!r}); "
+                "restore it from the split file the run trained on",
+            )
+        levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
+    if not levels[FINAL_LEVEL_SETS[0]]:
+        raise damaged(path, "lists no training level (cut short?); restore it from the run's split file")
     return levels
 
 
-def _read_levels(
-    run_dir: RunDir, path: Path, expected: list[tuple[str, str]]
-) -> tuple[dict[str, float] | None, str | None]:
-    """Per-level mean returns of one ``levels.csv``, or None and why when it does not cover ``expected``."""
-    shown = path.relative_to(run_dir.root)
-    if not path.exists():
-        return None, str(shown)
-    returns: dict[str, float] = {}
-    for row in read_rows(path, ("level", "mean_return")):
-        try:
-            returns[row["level"]] = float(row["mean_return"])
-        except ValueError:
-            raise ResultsError(
-                f"{path}: mean_return {row['mean_return']!r} of level {row['level']} is not a number; "
-                "re-run the evaluation"
-            ) from None
-    present = {_level_key(level) for level in returns}
-    lacking = [f"{g}/{s}" for g, s in expected if (g, s) not in present]
-    if lacking:
-        return None, f"{shown} lacks level(s) {', '.join(lacking)}"
-    wanted = set(expected)
-    return {level: r for level, r in returns.items() if _level_key(level) in wanted}, None
+def _read_levels(path: Path) -> dict[str, float]:
+    """Per-level mean returns of one ``levels.csv``, every level it holds."""
+    rows = read_rows(path, ("level", "mean_return"))
+    return {row["level"]: number(path, row, "mean_return") for row in rows}
 
 
 def training_windows(run: RunResult, windows: int, *, kept_only: bool = True) -> list[float | None]:
@@ -237,11 +346,12 @@ def training_windows(run: RunResult, windows: int, *, kept_only: bool = True) ->
     if run.total_steps is None:
         raise ResultsError(f"{run.name}: config.json has no total_steps")
     sums, counts = [0.0] * windows, [0] * windows
-    for row in read_rows(RunDir(run.path).episodes, ("step", "kind", "return")):
+    path = RunDir(run.path).episodes
+    for row in read_rows(path, ("step", "kind", "return")):
         if row["kind"] != "train" or (kept_only and row.get("kept", "1") != "1"):
             continue
-        k = min(windows - 1, max(0, (int(row["step"]) - 1) * windows // run.total_steps))
-        sums[k] += float(row["return"])
+        k = min(windows - 1, max(0, (count(path, row, "step") - 1) * windows // run.total_steps))
+        sums[k] += number(path, row, "return")
         counts[k] += 1
     return [s / c if c else None for s, c in zip(sums, counts, strict=True)]
 
@@ -251,12 +361,7 @@ def read_level_returns(levels_csv: Path) -> dict[str, dict[str, float]]:
     play's, ``evaluate.py --policy random --levels all``)."""
     returns: dict[str, dict[str, float]] = {}
     for row in read_rows(levels_csv, ("level", "set", "mean_return")):
-        try:
-            returns.setdefault(row["set"], {})[row["level"]] = float(row["mean_return"])
-        except ValueError:
-            raise ResultsError(
-                f"{levels_csv}: mean_return {row['mean_return']!r} of level {row['level']} is not a number"
-            ) from None
+        returns.setdefault(row["set"], {})[row["level"]] = number(levels_csv, row, "mean_return")
     return returns
 
 
@@ -278,37 +383,66 @@ def read_run(
     """One run's results and the list of what is missing (empty when complete).
 
     Returns None for the result when nothing usable is there: training did not finish (no DONE
-    marker) or neither set has its final evaluation.
+    marker) or neither set has its final evaluation. Damaged files raise a DamagedFilesError naming
+    each of them (all the evaluations are read before it is raised).
     """
     run = RunDir(run_dir)
     if not run.config.exists():
         return None, [NO_RUN_DIRECTORY if not run_dir.exists() else f"{CONFIG} (training never started)"]
     if not run.split.exists():
         return None, [run.split.name]
-    config = _read_json(run.config)
-    levels = _read_split(run)
+    damages = Damages()
+    config = damages.attempt(read_json_object, run.config)
+    levels = damages.attempt(_read_split, run)
+    updates = damages.attempt(_updates, run)
+    damages.check()
+    assert config is not None and levels is not None  # read, or check() raised
     if not run.is_done():
         return None, [
             f"the {run.done_marker.name} marker (training did not finish; its results are not used)"
         ]
     missing: list[str] = []
     returns: dict[str, dict[str, float]] = {}
-    for level_set in FINAL_LEVEL_SETS:
-        if not levels[level_set]:
-            continue
-        got, why = _read_levels(run, run.final_evaluation(level_set).levels_csv, levels[level_set])
-        if got is None:
-            missing.append(why)
-        else:
-            returns[level_set] = got
-    total_steps = config.get("total_steps")
     curve: dict[int, dict[str, float]] = {}
-    for step, point in run.curve_evaluations():
-        got, why = _read_levels(run, point.levels_csv, levels[CURVE_LEVEL_SET])
+    played: dict[str, set[str]] = {level_set: set() for level_set in FINAL_LEVEL_SETS}
+    evaluations: list[tuple[str, int | None, Path]] = [
+        (level_set, None, run.final_evaluation(level_set).levels_csv) for level_set in FINAL_LEVEL_SETS
+    ]
+    evaluations += [(CURVE_LEVEL_SET, step, point.levels_csv) for step, point in run.curve_evaluations()]
+    for level_set, step, path in evaluations:
+        expected, shown = levels[level_set], str(path.relative_to(run.root))
+        point = "" if step is None else " (learning-curve point)"
+        got = damages.attempt(_read_levels, path) if path.exists() else None
         if got is None:
-            missing.append(f"{why} (learning-curve point)")
-        else:
-            curve[step] = got
+            if expected and not path.exists():
+                missing.append(shown + point)
+            continue
+        played[level_set].update(got)
+        present = {_level_key(level) for level in got}
+        lacking = [f"{g}/{s}" for g, s in expected if (g, s) not in present]
+        if lacking:
+            missing.append(f"{shown} lacks level(s) {', '.join(lacking)}{point}")
+        elif expected:
+            if step is None:
+                returns[level_set] = got
+            else:
+                curve[step] = got
+    # An evaluation plays exactly a set of the split, so a level one played that the split does not
+    # list means split.csv lost rows since: a damaged file, not a score over fewer levels.
+    listed = {level_set: set(keys) for level_set, keys in levels.items()}
+    unlisted = sorted(
+        level
+        for level_set, names in played.items()
+        for level in names
+        if _level_key(level) not in listed[level_set]
+    )
+    if unlisted:
+        damages.problems.append(
+            f"{run.split} lacks level(s) {', '.join(unlisted)} that the run's evaluations played (cut "
+            "short?); restore it from the split file the run trained on"
+        )
+    total_steps = config.get("total_steps")
+    damages.check()
     if CURVE_LEVEL_SET in returns and curve and isinstance(total_steps, int):
         curve[total_steps] = dict(returns[CURVE_LEVEL_SET])
     if not returns:
@@ -324,7 +458,7 @@ def read_run(
         total_steps=total_steps if isinstance(total_steps, int) else None,
         returns=returns,
         curve=curve,
-        updates=_updates(run),
+        updates=updates,
     )
     return result, missing
 
@@ -332,7 +466,7 @@ def read_run(
 def _updates(run: RunDir) -> int | None:
     if not run.metadata.exists():
         return None
-    learning = _read_json(run.metadata).get("learning")
+    learning = read_json_object(run.metadata).get("learning")
     updates = learning.get("updates") if isinstance(learning, Mapping) else None
     return updates if isinstance(updates, int) else None
 
@@ -365,15 +499,16 @@ def load_sweep(root: str | Path, *, first_seeds: int | None = None) -> SweepResu
 
 
 def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
-    plan = _read_json(root / "sweep.json")
+    plan = read_json(root / "sweep.json")
     planned = plan.get("runs") if isinstance(plan, dict) else None
     if not isinstance(planned, list):
         raise NotASweepError(f"{root / 'sweep.json'} has no list of runs; it is not a sonic-rgc sweep plan")
-    status = _read_json(root / "status.json") if (root / "status.json").exists() else {}
+    status = read_json(root / "status.json") if (root / "status.json").exists() else {}
     seeds = [entry.get("seed") if isinstance(entry, dict) else None for entry in planned]
     chosen = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
     missing: list[MissingRun] = []
+    damages = Damages()
     finished_left_out = 0
     for entry in planned:
         try:
@@ -387,7 +522,12 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
         if chosen is not None and seed not in chosen[0]:
             finished_left_out += RunDir(root / "runs" / name).is_done()
             continue
-        result, lacking = read_run(root / "runs" / name, name=name, split=split, label=label, seed=seed)
+        outcome = damages.attempt(
+            partial(read_run, name=name, split=split, label=label, seed=seed), root / "runs" / name
+        )
+        if outcome is None:
+            continue
+        result, lacking = outcome
         if result is not None:
             runs.append(result)
         if lacking:
@@ -403,6 +543,7 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
                     error=state.get("error"),
                 )
             )
+    damages.check()
     labels = _ordered_labels([str(e["label"]) for e in planned])
     selection = SeedSelection(*chosen, finished_left_out) if chosen else None
     return SweepResults(root, tuple(runs), tuple(missing), labels, from_sweep=True, seed_selection=selection)
@@ -415,7 +556,9 @@ def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
             f"{root} holds no sweep.json and no run directories (sub-folders with config.json); "
             "give the sweep directory the sweep command wrote"
         )
-    configs = {run_dir: _read_json(RunDir(run_dir).config) for run_dir in run_dirs}
+    damages = Damages()
+    read = {run_dir: damages.attempt(read_json_object, RunDir(run_dir).config) for run_dir in run_dirs}
+    configs = {run_dir: config for run_dir, config in read.items() if config is not None}
     seeds = sorted({seed for config in configs.values() if isinstance(seed := config.get("seed"), int)})
     chosen = _first_seeds(seeds, first_seeds, root)
     runs: list[RunResult] = []
@@ -429,11 +572,17 @@ def _load_plain(root: Path, first_seeds: int | None) -> SweepResults:
             finished_left_out += RunDir(run_dir).is_done()
             continue
         labels.append(label)
-        result, lacking = read_run(run_dir, name=run_dir.name, split=split, label=label, seed=seed)
+        outcome = damages.attempt(
+            partial(read_run, name=run_dir.name, split=split, label=label, seed=seed), run_dir
+        )
+        if outcome is None:
+            continue
+        result, lacking = outcome
         if result is not None:
             runs.append(result)
         if lacking:
             missing.append(MissingRun(run_dir.name, split_stem(split), label, seed, tuple(lacking)))
+    damages.check()
     selection = SeedSelection(*chosen, finished_left_out) if chosen else None
     labels_in_order = _ordered_labels(sorted(labels))
     return SweepResults(

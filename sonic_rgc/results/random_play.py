@@ -15,7 +15,7 @@ import numpy as np
 
 from sonic_rgc.results.aggregate import Estimate
 from sonic_rgc.results.errors import ResultsError
-from sonic_rgc.results.load import JOINT_LABEL, read_level_returns
+from sonic_rgc.results.load import JOINT_LABEL, Damages, read_level_returns
 from sonic_rgc.rundir import EvalDir
 
 RandomReturns = Mapping[str, Mapping[str, Mapping[str, float]]]
@@ -25,6 +25,7 @@ RandomReturns = Mapping[str, Mapping[str, Mapping[str, float]]]
 def read_random_dir(random_dir: Path, splits: Iterable[str]) -> dict[str, dict[str, dict[str, float]]]:
     """Each split's random-play returns from ``random_dir/<split>/levels.csv``."""
     returns = {}
+    damages = Damages()  # every split's file is read before an error names each damaged one
     for split in dict.fromkeys(splits):
         path = EvalDir(Path(random_dir) / split).levels_csv
         if not path.is_file():
@@ -32,7 +33,8 @@ def read_random_dir(random_dir: Path, splits: Iterable[str]) -> dict[str, dict[s
                 f"no random-play evaluation of {split} at {path}; write one with "
                 f"evaluate.py RUN_OF_{split} --levels all --policy random --out-dir {path.parent}"
             )
-        returns[split] = read_level_returns(path)
+        returns[split] = damages.attempt(read_level_returns, path) or {}
+    damages.check()
     return returns
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sonic_rgc.results.load import SweepResults, read_rows
+from sonic_rgc.results.load import Damages, SweepResults, number, read_rows
 from sonic_rgc.rundir import FINAL_LEVEL_SETS, EvalDir, RunDir
 
 SCORELESS_RETURN = 1.0
@@ -30,7 +30,8 @@ def scoreless_shares(episodes_csv: Path) -> dict[str, float]:
     """Per level set, the share of an evaluation's episodes that earned nothing."""
     by_set: dict[str, list[bool]] = {}
     for row in read_rows(episodes_csv, ("set", "contest_return")):
-        by_set.setdefault(row["set"], []).append(abs(float(row["contest_return"])) < SCORELESS_RETURN)
+        earned = abs(number(episodes_csv, row, "contest_return"))
+        by_set.setdefault(row["set"], []).append(earned < SCORELESS_RETURN)
     return {level_set: float(np.mean(flags)) for level_set, flags in by_set.items()}
 
 
@@ -52,11 +53,12 @@ def scoreless_rows(results: SweepResults, random_dir: Path | None = None) -> lis
     """A row per (game, split, set, label) whose runs kept their final evaluations' episodes.csv;
     ``random_dir`` (RANDOM_DIR/<split>/episodes.csv, as figure2.py's --random-dir) adds random play."""
     shares: dict[tuple[str, str, str, str], list[float]] = {}
+    damages = Damages()  # every run's episodes are read before an error names each damaged file
     for run in results.runs:
         for level_set in FINAL_LEVEL_SETS:
             path = RunDir(run.path).final_evaluation(level_set).episodes_csv
             if level_set in run.returns and path.is_file():
-                share = scoreless_shares(path).get(level_set)
+                share = (damages.attempt(scoreless_shares, path) or {}).get(level_set)
                 if share is not None:
                     shares.setdefault((run.game, run.split, level_set, run.label), []).append(share)
     random: dict[str, Mapping[str, float]] = {}
@@ -64,7 +66,8 @@ def scoreless_rows(results: SweepResults, random_dir: Path | None = None) -> lis
         for split in {key[1] for key in shares}:
             path = EvalDir(Path(random_dir) / split).episodes_csv
             if path.is_file():
-                random[split] = scoreless_shares(path)
+                random[split] = damages.attempt(scoreless_shares, path) or {}
+    damages.check()
     rows = []
     for (game, split, level_set, label), values in sorted(
         shares.items(),
