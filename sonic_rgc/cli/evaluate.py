@@ -44,16 +44,19 @@ class EvaluateArgs:
 
 
 def format_table(evaluation: Evaluation) -> str:
-    """A plain-text table of the per-level results, with a mean per level set."""
-    lines = [f"{'set':<6} {'level':<40} {'episodes':>8} {'mean return':>12} {'completed':>10}"]
+    """A plain-text table of the per-level results, with a mean per level set; the level column is as
+    wide as the longest level name, so the columns stay aligned."""
+    mean_label = "(mean over levels)"
+    width = max([len("level"), len(mean_label), *(len(r.level) for r in evaluation.levels)])
+    lines = [f"{'set':<6} {'level':<{width}} {'episodes':>8} {'mean return':>12} {'completed':>10}"]
     for r in evaluation.levels:
         lines.append(
-            f"{r.set:<6} {r.level:<40} {r.episodes:>8} {r.mean_return:>12.1f} {r.completion_rate:>10.0%}"
+            f"{r.set:<6} {r.level:<{width}} {r.episodes:>8} {r.mean_return:>12.1f} {r.completion_rate:>10.0%}"
         )
     for set_name in sorted({r.set for r in evaluation.levels}):
         rows = [r for r in evaluation.levels if r.set == set_name]
         mean = sum(r.mean_return for r in rows) / len(rows)
-        lines.append(f"{set_name:<6} {'(mean over levels)':<40} {'':>8} {mean:>12.1f}")
+        lines.append(f"{set_name:<6} {mean_label:<{width}} {'':>8} {mean:>12.1f}")
     return "\n".join(lines)
 
 
