@@ -1,5 +1,6 @@
 """The controls sweep through its CLI: agents trained as subprocesses, stored, drawn; a sweep whose
-work folder is gone continues from the committed store alone; local pool and a real local Ray cluster."""
+work folder is gone continues from the committed store alone; local pool and a real local Ray cluster;
+and the store's checks (manifests, damaged copies trained again, links, one writer, interrupted copies)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,18 @@ import tyro
 from sonic_rgc.cli.controls import TrainCommand
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.ddpg import DDPGConfig
-from sonic_rgc.controls.sweep import ControlsSweepConfig, ddpg_flags, plan, run_sweep
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.controls.sweep import (
+    AgentJob,
+    ControlsSweepConfig,
+    ddpg_flags,
+    plan,
+    run_sweep,
+    store_run,
+    stored_state,
+    unstored,
+)
+from sonic_rgc.errors import ConfigError, LockedError, PathError
+from sonic_rgc.rundir import ControlsRunDir
 
 REPO = Path(__file__).resolve().parents[1]
 STEPS = "1100"
@@ -162,3 +173,107 @@ def test_results_stores_are_committed_and_work_dirs_are_not(path: str, ignored: 
         pytest.skip("not a git checkout")
     result = subprocess.run(["git", "-C", str(REPO), "check-ignore", "-q", path], capture_output=True)
     assert result.returncode == (0 if ignored else 1), path
+
+
+def fake_agents(tmp_path: Path, agents: int = 1) -> tuple[ControlsSweepConfig, list[AgentJob]]:
+    """Finished agents in the work folder as the train command leaves them, without training."""
+    sweep = ControlsSweepConfig(task="pendulum", methods=("joint",), agents=agents, store=tmp_path / "store",
+                                work_dir=tmp_path / "work", draw=False)  # fmt: skip
+    jobs = plan(sweep)
+    for job in jobs:
+        job.work.mkdir(parents=True)
+        (job.work / "config.json").write_text(json.dumps(job.config.to_dict(), indent=2))
+        metadata = {"finished": True, "git": {"commit": "abc123"}, "learning": {"updates": 3}}
+        (job.work / "metadata.json").write_text(json.dumps(metadata))
+        (job.work / "episodes.csv").write_text(
+            "step,kind,return\n" + "".join(f"{i},train,1.5\n" for i in range(20))
+        )
+        (job.work / "curriculum.csv").write_text("step,variable,value,probability\n0,mass,1.0,0.5\n")
+        (job.work / "evaluation.csv").write_text("mass,episode,return\n1.0,0,-210.5\n")
+    return sweep, jobs
+
+
+def test_a_stored_agent_has_a_manifest_and_a_damaged_copy_is_trained_again(tmp_path: Path) -> None:
+    sweep, jobs = fake_agents(tmp_path, agents=2)
+    for job in jobs:
+        store_run(job)
+    assert sorted(p.name for p in jobs[0].stored.iterdir()) == sorted(ControlsRunDir.SMALL_FILES)
+    manifest = json.loads(jobs[0].manifest.read_text())
+    assert jobs[0].manifest == tmp_path / "store" / "manifests" / "pendulum" / "joint" / "seed00.json"
+    assert manifest["identity"]["config"] == jobs[0].config.to_dict()
+    assert [stored_state(job) for job in jobs] == ["verified", "verified"]
+    lines: list[str] = []
+    assert run_sweep(sweep, log=lines.append) == [] and "2 of 2 agents stored" in lines[0], lines
+
+    episodes = jobs[0].stored / "episodes.csv"
+    episodes.write_bytes(episodes.read_bytes()[:-20])  # cut short at a row's end or not: the size tells
+    (jobs[1].stored / "evaluation.csv").unlink()
+    lines = []
+    assert unstored(jobs, lines.append) == jobs
+    assert lines[0].startswith("[controls] pendulum/joint/seed00: not used from the store (the store's ")
+    assert "episodes.csv has" in lines[0] and lines[0].endswith("it is trained again")
+    assert "pendulum/joint/seed01" in lines[1] and "evaluation.csv is missing" in lines[1]
+
+
+def test_an_agent_stored_before_manifests_is_used_unverified_and_the_upgrade_seals_it(tmp_path: Path) -> None:
+    _, jobs = fake_agents(tmp_path)
+    store_run(jobs[0])
+    shutil.rmtree(tmp_path / "store" / "manifests")
+    lines: list[str] = []
+    assert unstored(jobs, lines.append) == [] and "1 stored agent(s) have no manifest" in lines[0]
+    (jobs[0].stored / "episodes.csv").write_text("step,kind,return\n1,train")  # cut mid-row
+    lines = []
+    assert unstored(jobs, lines.append) == jobs and "episodes.csv is cut short" in lines[0]
+    (jobs[0].stored / "episodes.csv").write_text((jobs[0].work / "episodes.csv").read_text())
+    result = subprocess.run([sys.executable, "-m", "sonic_rgc.sweep.upgrade", str(tmp_path / "store")],
+                            capture_output=True, text=True, cwd=REPO)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "1 agents sealed now" in result.stdout and stored_state(jobs[0]) == "verified"
+
+
+def test_the_controls_store_is_never_written_through_a_link(tmp_path: Path) -> None:
+    sweep, jobs = fake_agents(tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    jobs[0].stored.parent.mkdir(parents=True)
+    jobs[0].stored.symlink_to(elsewhere)
+    with pytest.raises(PathError, match="seed00 is a symbolic link") as exc:
+        store_run(jobs[0])
+    assert "\n" not in str(exc.value) and list(elsewhere.iterdir()) == []
+    with pytest.raises(PathError, match="is a symbolic link"):
+        run_sweep(sweep, log=lambda _: None)
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_one_sweep_writes_a_controls_store_and_an_interrupted_copy_is_named(tmp_path: Path) -> None:
+    sweep, jobs = fake_agents(tmp_path)
+    store_run(jobs[0])
+    leftover = jobs[0].stored / ".evaluation.csv.x81k2a.tmp"
+    leftover.write_text("half")
+    lines: list[str] = []
+    run_sweep(sweep, log=lines.append)
+    assert lines[0] == (
+        "[controls] runs/pendulum/joint/seed00: a copy into the store was interrupted; removed its temporary "
+        "files (the agent is used only if its copy checks out whole, else trained again)"
+    )
+    assert not leftover.exists() and "1 of 1 agents stored" in lines[1]
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from sonic_rgc.fsutil import DirLock; "
+         f"lock = DirLock({str(sweep.store)!r}, 'results store').acquire(); "
+         "print('held', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=REPO,
+    )  # fmt: skip
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        with pytest.raises(LockedError, match=f"results store .* is in use by process {holder.pid}"):
+            run_sweep(sweep, log=lambda _: None)
+    finally:
+        holder.communicate("")
+
+
+def test_the_committed_controls_store_is_sealed() -> None:
+    store = REPO / "docs" / "results" / "controls"
+    for task in settings.TASKS:
+        sweep = ControlsSweepConfig(task=task, store=store)
+        states = {stored_state(job) for job in plan(sweep)}
+        assert states == {"verified"}, task

@@ -9,6 +9,14 @@ folder meant to be committed: on a fresh machine the same command finds them the
 agents still missing. Agents run seed by seed (seed 0 of every method, then seed 1, ...), so a sweep
 stopped early leaves the methods with equal numbers of agents. When every agent is stored, the task's
 figure is drawn into the store (:mod:`sonic_rgc.controls.figures`).
+
+The store is trusted as the Figure 2 sweep's is (:mod:`sonic_rgc.sweep.manifest`): each stored agent's
+manifest (``STORE/manifests/<task>/<method>/seed<NN>.json``, written last) holds its files' sizes and
+SHA-256 and its config, and an agent whose copy does not match it (or, stored before manifests, whose
+files are missing or cut short) is trained again, with one line saying why; nothing is read or
+written through a symbolic link in the store, and one sweep at a time writes it (its lock, which
+first removes what an interrupted copy left). ``python -m sonic_rgc.sweep.upgrade STORE`` writes the
+manifests of agents stored before them.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import tyro
 
@@ -36,11 +44,29 @@ from sonic_rgc.errors import (
     check_non_negative_int,
     check_positive_int,
 )
-from sonic_rgc.fsutil import DirLock, atomic_write_text, ensure_dir
+from sonic_rgc.fsutil import DirLock, atomic_write_with, ensure_dir
 from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.sweep.local import launch_local
+from sonic_rgc.sweep.manifest import (
+    MANIFESTS,
+    DamagedRunError,
+    Manifest,
+    check_csv,
+    check_json,
+    check_no_link,
+    identity_difference,
+    read_manifest,
+    read_plain,
+    read_verified,
+    refuse_links,
+    remove_partial_writes,
+    write_manifest,
+)
 from sonic_rgc.sweep.runner import RunResult, subprocess_env
 from sonic_rgc.sweep.spec import option_flags
+
+_NAMES = ControlsRunDir(Path())
+"""An agent folder's file names."""
 
 CORE_METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "oracle")
 """The paper's methods for every task (PLR and TSCL are available but cost another half of the budget)."""
@@ -86,20 +112,35 @@ class ControlsSweepConfig:
 
 @dataclass(frozen=True)
 class AgentJob:
-    """One agent of the grid: its config and where it trains and is stored (picklable, for Ray)."""
+    """One agent of the grid: its config, where it trains and the store it goes to (picklable, for Ray)."""
 
     config: ControlsConfig
     work: Path
-    stored: Path
+    store: Path
 
     @property
     def name(self) -> str:
-        return f"{self.config.task}/{self.config.method}/seed{self.config.seed:02d}"
+        return agent_name(self.config)
+
+    @property
+    def stored(self) -> Path:
+        """The agent's folder in the store."""
+        return run_folder(self.store, self.config)
+
+    @property
+    def manifest(self) -> Path:
+        """The agent's manifest in the store (outside its folder, which keeps the run folder's files)."""
+        return Path(self.store) / MANIFESTS / f"{self.name}.json"
+
+
+def agent_name(config: ControlsConfig) -> str:
+    """``<task>/<method>/seed<NN>``: the agent's folder under ``runs/`` (and its manifest's name)."""
+    return f"{config.task}/{config.method}/seed{config.seed:02d}"
 
 
 def run_folder(root: Path, config: ControlsConfig) -> Path:
     """``root/runs/<task>/<method>/seed<NN>``: an agent's folder in a work dir or a store."""
-    return Path(root) / "runs" / config.task / config.method / f"seed{config.seed:02d}"
+    return Path(root) / "runs" / agent_name(config)
 
 
 def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
@@ -109,7 +150,7 @@ def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
         for method in sweep.methods:
             config = ControlsConfig(task=sweep.task, method=method, seed=seed, train_steps=sweep.train_steps,
                                     ddpg=DDPGConfig(**settings.DDPG_CHANGES[sweep.task]))  # fmt: skip
-            job = AgentJob(config, run_folder(sweep.work_dir, config), run_folder(sweep.store, config))
+            job = AgentJob(config, run_folder(sweep.work_dir, config), Path(sweep.store))
             stored = ControlsRunDir(job.stored).config
             # Read back through the config class, so a field added since (at its default, which keeps
             # the old behaviour) does not make an agent stored before it look like another config's.
@@ -124,16 +165,128 @@ def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
     return jobs
 
 
-def is_stored(job: AgentJob) -> bool:
-    """Whether the agent's results are in the store (its metadata says finished)."""
-    return ControlsRunDir(job.stored).is_finished()
+def _read_agent(folder: Path, what: str) -> dict[str, bytes]:
+    """A finished agent's small files (name -> bytes, the metadata last), read without following
+    links and checked whole (JSON that parses, CSV rows not cut short, the metadata saying finished);
+    a DamagedRunError says what is wrong."""
+    files = {name: read_plain(folder, name, what) for name in ControlsRunDir.SMALL_FILES}
+    for name, data in files.items():
+        if name.endswith(".csv"):
+            check_csv(name, data, what)
+        else:
+            check_json(name, data, what)
+    metadata = json.loads(files[_NAMES.metadata.name])
+    if not (isinstance(metadata, dict) and metadata.get("finished")):
+        raise DamagedRunError(f"{what}: its metadata does not say it finished")
+    return files
+
+
+def _identity(config: ControlsConfig, files: dict[str, bytes]) -> dict[str, Any]:
+    """What a stored agent is: its config (as the config class reads it back), and the code's commit."""
+    git = json.loads(files[_NAMES.metadata.name]).get("git")
+    return {"config": config.to_dict(), "commit": git.get("commit") if isinstance(git, dict) else None}
+
+
+def stored_state(job: AgentJob) -> str | None:
+    """``verified`` (its manifest vouches for it), ``unverified`` (stored before manifests: its files
+    are there and whole), or None (not stored); a DamagedRunError when the copy cannot be trusted."""
+    what = f"the store's {job.name}"
+    manifest = read_manifest(job.manifest)
+    if manifest is None:
+        if not ControlsRunDir(job.stored).is_finished():
+            return None
+        _read_agent(job.stored, what)
+        return "unverified"
+    files = read_verified(job.stored, manifest, what)
+    if sorted(files) != sorted(ControlsRunDir.SMALL_FILES):
+        raise DamagedRunError(f"{what}: its manifest lists {sorted(files)}, not the agent's files")
+    try:
+        config = ControlsConfig.from_dict(manifest.identity.get("config") or {}).to_dict()
+    except (ConfigError, TypeError, ValueError):
+        raise DamagedRunError(f"{what}: its manifest's config does not read back") from None
+    difference = identity_difference({"config": config}, {"config": job.config.to_dict()})
+    if difference is not None:
+        raise DamagedRunError(f"{what}: {difference}")
+    return "verified"
+
+
+def unstored(jobs: Sequence[AgentJob], log: Callable[[str], None]) -> list[AgentJob]:
+    """The agents to train: those the store lacks or holds damaged (one line each says why), with one
+    line for those it holds unverified (stored before manifests)."""
+    todo, unverified = [], 0
+    for job in jobs:
+        try:
+            state = stored_state(job)
+        except DamagedRunError as exc:
+            log(f"[controls] {job.name}: not used from the store ({exc}); it is trained again")
+            state = None
+        unverified += state == "unverified"
+        if state is None:
+            todo.append(job)
+    if unverified:
+        log(
+            f"[controls] {unverified} stored agent(s) have no manifest (stored before manifests): their "
+            "files are there and whole, unverified; `python -m sonic_rgc.sweep.upgrade STORE` writes them"
+        )
+    return todo
 
 
 def store_run(job: AgentJob) -> None:
-    """Copy a finished agent's small files into the store, the metadata last (it marks it finished)."""
-    ensure_dir(job.stored, "results store run folder")
-    for name in ControlsRunDir.SMALL_FILES:
-        atomic_write_text(job.stored / name, (job.work / name).read_text())
+    """Copy a finished agent's small files into the store, the metadata last (it marks it finished),
+    then its manifest; never through a link in the store (a PathError)."""
+    files = _read_agent(job.work, f"agent {job.name} in {job.work}")
+    what = f"results store {job.store}"
+    for name, data in files.items():
+        path = check_no_link(job.store, f"runs/{job.name}/{name}", what)
+        ensure_dir(path.parent, what)
+        atomic_write_with(path, lambda out, data=data: out.write(data))
+    check_no_link(job.store, f"{MANIFESTS}/{job.name}.json", what)
+    write_manifest(job.manifest, Manifest.seal(_identity(job.config, files), files))
+
+
+def clean_store(store: Path) -> list[str]:
+    """Before a sweep writes the store (under its lock): refuse links in it, and remove the temporary
+    files an interrupted copy left, one line per agent (or folder) they were found in."""
+    refuse_links(store, f"results store {store}")
+    removed = [*remove_partial_writes(Path(store) / "runs"), *remove_partial_writes(Path(store) / MANIFESTS)]
+    folders = sorted({path.parent.relative_to(store).as_posix() for path in removed})
+    return [
+        f"[controls] {folder}: a copy into the store was interrupted; removed its temporary files (the "
+        "agent is used only if its copy checks out whole, else trained again)"
+        for folder in folders
+    ]
+
+
+def upgrade_store(store: Path) -> tuple[list[str], int]:
+    """Write the manifest of every finished agent the store holds without one, after checking its
+    files (there and whole) and that its config is that of its folder's task, method and seed;
+    under the store's lock. The lines to print and how many finished agents could not be sealed."""
+    root = Path(store)
+    ensure_dir(root, "results store")
+    with DirLock(root, "results store"):
+        lines = clean_store(root)
+        counts, failed = {"sealed": 0, "verified": 0, "unfinished": 0}, 0
+        for folder in sorted((root / "runs").glob("*/*/seed*")):
+            try:
+                config = ControlsConfig.from_dict(json.loads(read_plain(folder, _NAMES.config.name, "agent")))
+                job = AgentJob(config, folder, root)
+                if job.stored != folder:
+                    raise DamagedRunError(f"its config is {job.name}'s")
+                state = stored_state(job)
+                if state == "unverified":
+                    files = _read_agent(folder, job.name)
+                    write_manifest(job.manifest, Manifest.seal(_identity(config, files), files))
+                    counts["sealed"] += 1
+                else:
+                    counts["verified" if state == "verified" else "unfinished"] += 1
+            except (SonicRgcError, ValueError) as exc:
+                lines.append(f"{folder.relative_to(root)}: not sealed ({exc})")
+                failed += 1
+        lines.append(
+            f"{root}: {counts['sealed']} agents sealed now, {counts['verified']} already sealed and checked, "
+            f"{counts['unfinished']} unfinished, {failed} not sealed"
+        )
+    return lines, failed
 
 
 def ddpg_flags(ddpg: DDPGConfig) -> list[str]:
@@ -175,9 +328,20 @@ def launch(
 
 
 def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print) -> list[Path]:
-    """Train what the store lacks, store it, and draw the figure when complete: the figure's files."""
+    """Train what the store lacks, store it, and draw the figure when complete: the figure's files.
+
+    One sweep at a time writes a store: this one holds its lock throughout (a second is refused,
+    naming this one's PID), and first removes what an interrupted copy left."""
+    ensure_dir(sweep.store, "results store")
+    with DirLock(sweep.store, "results store"):
+        for line in clean_store(sweep.store):
+            log(line)
+        return _run_locked(sweep, log)
+
+
+def _run_locked(sweep: ControlsSweepConfig, log: Callable[[str], None]) -> list[Path]:
     jobs = plan(sweep)
-    todo = [job for job in jobs if not is_stored(job)]
+    todo = unstored(jobs, log)
     log(f"[controls] {sweep.task}: {len(jobs) - len(todo)} of {len(jobs)} agents stored in {sweep.store}; "
         f"training {len(todo)} ({sweep.launcher}, {sweep.max_parallel} at once)")  # fmt: skip
     failed: list[str] = []

@@ -8,6 +8,7 @@ runs are exported to it and runs it holds complete are restored from it first.
 from __future__ import annotations
 
 import sys
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,23 +84,24 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
         print(describe(plan, tasks, ResultsStore(config.store) if config.store is not None else None))
         return SweepOutcome(sweep_dir, plan, [])
     plan = build_plan(config)  # a bad command creates nothing
-    if config.store is not None:
-        ResultsStore(config.store).merged_plan(plan)  # nor does a store of another sweep
+    store = ResultsStore(config.store) if config.store is not None else None
+    if store is not None:
+        store.merged_plan(plan)  # nor does a store of another sweep (or of other runs by these names)
     ensure_dir(sweep_dir, "sweep directory")
-    with DirLock(sweep_dir, "sweep directory"):
-        return _run_locked(config, sweep_dir, reconcile(read_plan(sweep_dir), plan, sweep_dir))
+    # the store has one writer too: its own lock, held as long as the sweep's
+    with DirLock(sweep_dir, "sweep directory"), store.lock() if store is not None else nullcontext():
+        return _run_locked(config, sweep_dir, reconcile(read_plan(sweep_dir), plan, sweep_dir), store)
 
 
-def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepOutcome:
+def _run_locked(
+    config: SweepConfig, sweep_dir: Path, plan: SweepPlan, store: ResultsStore | None
+) -> SweepOutcome:
     tasks = make_tasks(config, sweep_dir, plan)
     ensure_dir(sweep_dir / "runs", "sweep directory")
     write_plan(sweep_dir, plan)
-    store = ResultsStore(config.store) if config.store is not None else None
     if store is not None:
-        store.save_plan(plan)
-        for run in plan.runs:
-            if store.restore(sweep_dir, run):
-                tqdm.write(f"[sweep] {run.name}: restored from the store {store.root}", file=sys.stdout)
+        for line in store.prepare(sweep_dir, plan):  # saves the plan, restores what it holds
+            tqdm.write(f"[sweep] {line}", file=sys.stdout)
     specs = {run.name: run for run in plan.runs}
     status = StatusFile(sweep_dir, plan)
     status.write()
@@ -113,7 +115,7 @@ def _run_locked(config: SweepConfig, sweep_dir: Path, plan: SweepPlan) -> SweepO
     def on_result(result: RunResult) -> None:
         results.append(result)
         if store is not None and result.state == "done":
-            store.export(sweep_dir, specs[result.name])
+            store.export(sweep_dir, specs[result.name], plan)
         if not result.skipped:  # a skipped run keeps its entry (and the seconds it took back then)
             status.finish(result.name, result.state, result.seconds, result.error)
         what = "done (already)" if result.skipped else result.state

@@ -202,6 +202,19 @@ def parse_curriculum(spec: str) -> CurriculumSpec:
     return CurriculumSpec(name, {key: given[key] for key in fields if key in given})
 
 
+def check_run_name(name: object) -> str:
+    """``name`` if it names a folder directly inside ``runs/``, else a ConfigError: a run's name becomes
+    a path in sweep directories and results stores (read back from their ``sweep.json``), so a name
+    with a path separator (an absolute one too), ``..`` or a leading dot (hidden files, the temporary
+    files of writes) would reach outside them or be taken for something else."""
+    if not isinstance(name, str) or not name or name.startswith(".") or any(c in name for c in "/\\\0"):
+        raise ConfigError(
+            f"run name {name!r} is not a plain folder name (no path separator, no leading dot, not "
+            "absolute); a run lives in runs/<name>"
+        )
+    return name
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of the sweep: ``<split-stem>-<label>-s<seed>``."""
@@ -212,6 +225,9 @@ class RunSpec:
     options: dict[str, Any]
     label: str
     seed: int
+
+    def __post_init__(self) -> None:
+        check_run_name(self.name)
 
     def root(self, sweep_dir: Path) -> Path:
         """The run's directory in ``sweep_dir``: ``runs/<name>``."""
@@ -353,6 +369,8 @@ def plan_from_dict(data: dict[str, Any]) -> SweepPlan:
         return SweepPlan(**{**data, "runs": [RunSpec(**run) for run in data["runs"]]})
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"{SWEEP_JSON} does not describe a sonic-rgc sweep ({exc})") from None
+    except ConfigError as exc:
+        raise ConfigError(f"{SWEEP_JSON}: {exc}") from None
 
 
 def read_plan(sweep_dir: Path) -> SweepPlan | None:
