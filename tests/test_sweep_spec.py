@@ -12,6 +12,7 @@ import pytest
 
 from sonic_rgc.errors import ConfigError
 from sonic_rgc.results.testing import write_run
+from sonic_rgc.rundir import EPISODE_COLUMNS
 from sonic_rgc.sweep.driver import run_sweep, torch_threads
 from sonic_rgc.sweep.runner import RunLog, RunTask, eval_command, train_command
 from sonic_rgc.sweep.spec import (
@@ -213,7 +214,9 @@ def test_a_dry_run_says_which_runs_the_store_would_restore(tmp_path: Path, capsy
         build_plan(cfg).runs[0].root(tmp_path / "store"),
         train={"A.Act1": 1.0, "A.Act2": 2.0},
         test={"B.Act1": 3.0},
+        updates=1,
     )
+    (stored / "episodes.csv").write_text(",".join(EPISODE_COLUMNS) + "\n")  # a complete stored run
     for level_set in ("train", "test"):
         (stored / "eval" / f"final-{level_set}" / "levels.json").write_text("{}")
     run_sweep(cfg)
