@@ -100,7 +100,7 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
         "seed": 0,
     }
     status = json.loads((sweep_dir / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "interrupted": 0, "running": 0, "pending": 0}
     for name in names:
         run_dir = sweep_dir / "runs" / name
         check_done_run(run_dir, 200)
@@ -137,7 +137,7 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None
     assert "1 of 2 runs failed: two-rgc-s0" in result.stderr and "Traceback" not in result.stderr
     assert "two-rgc-s0: failed" in result.stdout
     status = json.loads((tmp_path / "sweep" / "status.json").read_text())
-    assert status["counts"] == {"done": 1, "failed": 1, "running": 0, "pending": 0}
+    assert status["counts"] == {"done": 1, "failed": 1, "interrupted": 0, "running": 0, "pending": 0}
     failed = status["runs"]["two-rgc-s0"]
     assert failed["state"] == "failed" and "corrupt" in failed["error"] and "--resume" in failed["error"]
     assert failed["started"]
@@ -186,7 +186,7 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
     result = run(cmd)
     assert result.returncode == 0, result.stdout + result.stderr
     status = json.loads((tmp_path / "sweep" / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "interrupted": 0, "running": 0, "pending": 0}
     for run_dir in runs:
         check_done_run(run_dir, 400)
     for run_dir in interrupted:

@@ -112,7 +112,7 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
     exposed = sorted((name, address) for name, address in sockets if not is_loopback(address))
     assert not exposed, f"the local Ray cluster listens beyond the loopback interface: {exposed}"
     status = json.loads((sweep_dir / "status.json").read_text())
-    assert status["counts"] == {"done": 2, "failed": 0, "running": 0, "pending": 0}
+    assert status["counts"] == {"done": 2, "failed": 0, "interrupted": 0, "running": 0, "pending": 0}
     assert [r["name"] for r in json.loads((sweep_dir / "sweep.json").read_text())["runs"]] == list(
         status["runs"]
     )

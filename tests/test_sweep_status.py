@@ -41,11 +41,11 @@ def test_a_run_is_running_from_its_start_to_its_end_and_keeps_when_it_started(tm
     sweep_dir.mkdir()
     status.write()
     joint, rgc = (run.name for run in the_plan.runs)
-    assert read(sweep_dir)["counts"] == {"done": 0, "failed": 0, "running": 0, "pending": 2}
+    assert read(sweep_dir)["counts"] == {"done": 0, "failed": 0, "interrupted": 0, "running": 0, "pending": 2}
 
     status.start(joint)
     on_disk = read(sweep_dir)
-    assert on_disk["counts"] == {"done": 0, "failed": 0, "running": 1, "pending": 1}
+    assert on_disk["counts"] == {"done": 0, "failed": 0, "interrupted": 0, "running": 1, "pending": 1}
     started = on_disk["runs"][joint]["started"]
     assert started and on_disk["runs"][joint]["state"] == "running"
     assert on_disk["runs"][rgc] == {"state": "pending", "started": None, "seconds": None, "error": None}

@@ -4,7 +4,8 @@
   results store lacks (15 seeds x Joint, EPOpt-0.2, RgC, oracle by default), test each on the whole
   test grid, store its small files (``docs/results/controls/runs/...``) and draw the figure and its
   tables into the store. Running it again continues: stored agents are skipped, interrupted ones
-  resume from their checkpoints.
+  resume from their checkpoints. SIGINT (Ctrl-C) or SIGTERM stops it within seconds: no agent starts,
+  the training ones stop (finished ones are stored), and the exit status is 130 or 143.
 - ``controls.py train``: one agent in one run folder (what the sweep runs in each subprocess).
 - ``controls.py draw TASK``: draw a task's figure from the store alone (no training).
 """
@@ -23,6 +24,7 @@ from sonic_rgc.cli import guarded
 from sonic_rgc.controls.config import ControlsConfig, Task
 from sonic_rgc.controls.sweep import ControlsSweepConfig, run_sweep
 from sonic_rgc.controls.train import train_agent
+from sonic_rgc.sweep.runner import stop_on_signals
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +84,15 @@ def run(argv: list[str]) -> None:
         for path in draw(command.store, command.task, command.out_dir or command.store):
             print(path)
     else:
-        run_sweep(command)
+        with stop_on_signals() as stop:
+            run_sweep(command, stop=stop)
+        if stop.requested:
+            print(
+                f"stopped by {stop.signal_name}: stored agents are kept, none more started; run the same "
+                "command again to resume the others",
+                file=sys.stderr,
+            )
+            raise SystemExit(stop.exit_status)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -2,6 +2,8 @@
 
 Running the same command again continues it: done runs are skipped, interrupted ones resumed, failed
 ones retried. The exit status is non-zero when a run failed (listed at the end, errors in status.json).
+SIGINT (Ctrl-C) or SIGTERM stops the sweep within seconds: no run starts, the running ones stop (and
+show ``interrupted`` in status.json), and the exit status is 130 or 143.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import tyro
 
 from sonic_rgc.cli import guarded
 from sonic_rgc.sweep import SweepConfig, check_outcome, run_sweep
+from sonic_rgc.sweep.runner import stop_on_signals
 
 
 def _out_dir_as_positional(argv: list[str]) -> list[str]:
@@ -26,10 +29,21 @@ def _out_dir_as_positional(argv: list[str]) -> list[str]:
 
 def run(argv: list[str]) -> None:
     config = tyro.cli(SweepConfig, args=_out_dir_as_positional(argv), prog="sweep.py")
-    outcome = run_sweep(config)
+    with stop_on_signals() as stop:
+        outcome = run_sweep(config, stop)
     if not config.dry_run:
-        counts = {state: [r.state for r in outcome.results].count(state) for state in ("done", "failed")}
-        print(f"[sweep] {counts['done']} done, {counts['failed']} failed -> {outcome.sweep_dir}")
+        states = [r.state for r in outcome.results]
+        stopped = f", {states.count('interrupted')} interrupted" if stop.requested else ""
+        done, failed = states.count("done"), states.count("failed")
+        print(f"[sweep] {done} done, {failed} failed{stopped} -> {outcome.sweep_dir}")
+    if stop.requested:
+        waiting = len(outcome.plan.runs) - len(outcome.results)
+        print(
+            f"stopped by {stop.signal_name}: {len(outcome.interrupted)} interrupted, {waiting} not started "
+            f"(see {outcome.sweep_dir / 'status.json'}); run the same command again to resume",
+            file=sys.stderr,
+        )
+        raise SystemExit(stop.exit_status)
     check_outcome(outcome)
 
 

@@ -22,6 +22,7 @@ manifests of agents stored before them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import subprocess
@@ -62,7 +63,7 @@ from sonic_rgc.sweep.manifest import (
     remove_partial_writes,
     write_manifest,
 )
-from sonic_rgc.sweep.runner import RunResult, subprocess_env
+from sonic_rgc.sweep.runner import RunResult, Stop, StopRequested, subprocess_env
 from sonic_rgc.sweep.spec import option_flags
 
 _NAMES = ControlsRunDir(Path())
@@ -296,8 +297,11 @@ def ddpg_flags(ddpg: DDPGConfig) -> list[str]:
     return option_flags("ddpg", changed)
 
 
-def execute(job: AgentJob) -> RunResult:
-    """Train (or resume) and test one agent in a subprocess, then store it."""
+def execute(job: AgentJob, stop: Stop | None = None) -> RunResult:
+    """Train (or resume) and test one agent in a subprocess, then store it. Through ``stop`` (see
+    :class:`~sonic_rgc.sweep.runner.Stop`): once it is requested the agent is not started, or its
+    subprocess is stopped, and it ends ``interrupted`` (its checkpoint resumes it) unless it finished."""
+    stop = Stop() if stop is None else stop
     started = time.perf_counter()
     ensure_dir(job.work, "controls work folder")
     cfg = job.config
@@ -305,30 +309,43 @@ def execute(job: AgentJob) -> RunResult:
                "--task", cfg.task, "--method", cfg.method, "--seed", str(cfg.seed),
                "--train-steps", str(cfg.budget_steps), *ddpg_flags(cfg.ddpg)]  # fmt: skip
     log_path = job.work / "train.log"
-    with open(log_path, "a") as log:
-        code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(1))
-    seconds = time.perf_counter() - started
+    try:
+        with (
+            open(log_path, "a") as log,
+            stop.running(command, stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(1)) as proc,
+        ):
+            pass  # the block's end waits for it
+    except StopRequested:
+        return RunResult(job.name, "interrupted", 0.0, error=f"not started: stopping ({stop.signal_name})")
+    seconds, code = time.perf_counter() - started, proc.returncode
     if code != 0 or not ControlsRunDir(job.work).is_finished():
+        if stop.requested:
+            return RunResult(job.name, "interrupted", seconds, error=f"stopped ({stop.signal_name})")
         return RunResult(job.name, "failed", seconds, error=f"exit {code}; see {log_path}")
     store_run(job)
     return RunResult(job.name, "done", seconds)
 
 
 def launch(
-    jobs: Sequence[AgentJob], sweep: ControlsSweepConfig, on_result: Callable[[RunResult], None]
+    jobs: Sequence[AgentJob], sweep: ControlsSweepConfig, on_result: Callable[[RunResult], None], stop: Stop
 ) -> None:
-    """Run ``jobs`` with the sweep's launcher (the Figure 2 sweep's, one core per agent)."""
+    """Run ``jobs`` with the sweep's launcher (the Figure 2 sweep's, one core per agent) until ``stop``."""
     if sweep.launcher == "local":
-        launch_local(jobs, sweep.max_parallel, on_result, execute)
+        launch_local(jobs, sweep.max_parallel, on_result, functools.partial(execute, stop=stop), stop=stop)
         return
     from sonic_rgc.sweep.ray_launcher import launch_ray
 
     launch_ray(jobs, address=sweep.ray_address, max_parallel=sweep.max_parallel, cpus_per_run=1,
-               gpus_per_run=0.0, on_result=on_result, execute=execute, name=lambda job: job.name)  # fmt: skip
+               gpus_per_run=0.0, on_result=on_result, execute=execute, name=lambda job: job.name,
+               stop=stop)  # fmt: skip
 
 
-def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print) -> list[Path]:
+def run_sweep(
+    sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print, stop: Stop | None = None
+) -> list[Path]:
     """Train what the store lacks, store it, and draw the figure when complete: the figure's files.
+    Once ``stop`` is requested no agent starts, the running ones stop, and nothing is drawn (the
+    caller reports the stop).
 
     One sweep at a time writes a store: this one holds its lock throughout (a second is refused,
     naming this one's PID), and first removes what an interrupted copy left."""
@@ -336,10 +353,10 @@ def run_sweep(sweep: ControlsSweepConfig, *, log: Callable[[str], None] = print)
     with DirLock(sweep.store, "results store"):
         for line in clean_store(sweep.store):
             log(line)
-        return _run_locked(sweep, log)
+        return _run_locked(sweep, log, Stop() if stop is None else stop)
 
 
-def _run_locked(sweep: ControlsSweepConfig, log: Callable[[str], None]) -> list[Path]:
+def _run_locked(sweep: ControlsSweepConfig, log: Callable[[str], None], stop: Stop) -> list[Path]:
     jobs = plan(sweep)
     todo = unstored(jobs, log)
     log(f"[controls] {sweep.task}: {len(jobs) - len(todo)} of {len(jobs)} agents stored in {sweep.store}; "
@@ -354,11 +371,13 @@ def _run_locked(sweep: ControlsSweepConfig, log: Callable[[str], None]) -> list[
                 nonlocal done
                 done += 1
                 state = result.state if result.error is None else f"{result.state} ({result.error})"
-                if result.state != "done":
+                if result.state == "failed":
                     failed.append(f"{result.name}: {state}")
                 log(f"[controls] {done}/{len(todo)} {result.name} {state} in {result.seconds:.0f} s")
 
-            launch(todo, sweep, on_result)
+            launch(todo, sweep, on_result, stop)
+    if stop.requested:
+        return []
     if failed:
         raise SonicRgcError(f"{len(failed)} agent(s) failed; run the command again to retry them:\n  "
                             + "\n  ".join(failed))  # fmt: skip

@@ -6,13 +6,17 @@ worker that dies (emulator crash, killed process) or stops answering is restarte
 reported as ``failed`` with the episode ended, so the trainer discards that episode instead of
 hanging or silently losing it. An env that raises inside ``reset`` or ``step`` is not a death: a
 restart would only raise again, so the call raises (an EnvFault naming the level and the worker).
+A worker ends itself when the process that started it dies, even by SIGKILL (see ``_watch_parent``).
 """
 
 from __future__ import annotations
 
 import atexit
 import multiprocessing as mp
+import os
 import pickle
+import select
+import threading
 import time
 import traceback
 import weakref
@@ -120,8 +124,54 @@ class _WorkerObs:
             self._shm = None
 
 
-def _worker_main(conn: Connection, factory: EnvBuilder, seed: int, index: int, generation: int) -> None:
-    """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes."""
+PARENT_POLL_S = 0.5
+"""How often a worker without pidfds (not Linux >= 5.3) checks that its caller is alive."""
+
+
+def _watch_parent(caller: int) -> None:
+    """End this worker as soon as process ``caller`` (the trainer that started it) exits.
+
+    A worker notices a closed pipe only when it reads it, not while it builds or steps an env, and a
+    parent-death signal would not do: under ``forkserver`` the worker's parent is the fork server,
+    which lives as long as any worker holds its pipe. So when the trainer is SIGKILLed (an OOM kill)
+    its workers, and with them the fork server and the resource tracker, would outlive it. A daemon
+    thread waits on a pidfd of the caller (it becomes readable when the caller exits, reaped or not),
+    or polls its pid where pidfds are missing, and exits the process.
+    """
+    try:
+        pidfd: int | None = os.pidfd_open(caller)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:
+            while _is_alive(caller):
+                time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="env-worker-watchdog", daemon=True).start()
+
+
+def _is_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, under another user
+        pass
+    return True
+
+
+def _worker_main(
+    conn: Connection, factory: EnvBuilder, seed: int, index: int, generation: int, caller: int
+) -> None:
+    """Serve ``reset``/``step``/``close`` commands; build a new env when the game changes; exit with
+    ``caller``, the process that started this worker."""
+    _watch_parent(caller)
     cv2.setNumThreads(1)  # one worker per core: OpenCV's own thread pool would only oversubscribe
     env: gym.Env | None = None
     game: str | None = None
@@ -258,7 +308,7 @@ class EnvWorkers:
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(
             target=_worker_main,
-            args=(child, self._factory, self._seed, index, self._generations[index]),
+            args=(child, self._factory, self._seed, index, self._generations[index], os.getpid()),
             name=f"env-worker-{index}",
             daemon=True,
         )

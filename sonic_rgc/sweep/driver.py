@@ -2,11 +2,14 @@
 
 Running the same command again continues the sweep: done runs are skipped, interrupted runs are
 resumed by the trainer, failed runs are tried again. With a results store (``--store``), finished
-runs are exported to it and runs it holds complete are restored from it first.
+runs are exported to it and runs it holds complete are restored from it first. A sweep told to stop
+(a :class:`~sonic_rgc.sweep.runner.Stop`, requested by SIGINT or SIGTERM) starts no more runs and
+stops the running ones, which end ``interrupted`` and resume next time.
 """
 
 from __future__ import annotations
 
+import functools
 import sys
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -17,7 +20,7 @@ from tqdm import tqdm
 from sonic_rgc.errors import SonicRgcError
 from sonic_rgc.fsutil import DirLock, ensure_dir
 from sonic_rgc.rundir import RunDir
-from sonic_rgc.sweep.runner import RunResult, RunTask, train_command
+from sonic_rgc.sweep.runner import RunResult, RunTask, Stop, execute_run, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
 from sonic_rgc.sweep.status import DiskState, StatusFile, disk_state
 from sonic_rgc.sweep.store import ResultsStore
@@ -33,7 +36,11 @@ class SweepOutcome:
 
     @property
     def failed(self) -> list[str]:
-        return [result.name for result in self.results if result.state != "done"]
+        return [result.name for result in self.results if result.state == "failed"]
+
+    @property
+    def interrupted(self) -> list[str]:
+        return [result.name for result in self.results if result.state == "interrupted"]
 
 
 def torch_threads(config: SweepConfig, plan: SweepPlan) -> int | None:
@@ -70,8 +77,8 @@ def describe(plan: SweepPlan, tasks: list[RunTask], store: ResultsStore | None =
     return "\n".join(lines)
 
 
-def run_sweep(config: SweepConfig) -> SweepOutcome:
-    """Execute (or with dry_run describe) the sweep ``config`` describes.
+def run_sweep(config: SweepConfig, stop: Stop | None = None) -> SweepOutcome:
+    """Execute (or with dry_run describe) the sweep ``config`` describes, until done or ``stop``.
 
     One process at a time drives a sweep directory: the driver holds its lock (an flock, released on
     any exit) from before it reads ``sweep.json`` until the last run is reported, so a second
@@ -90,11 +97,12 @@ def run_sweep(config: SweepConfig) -> SweepOutcome:
     ensure_dir(sweep_dir, "sweep directory")
     # the store has one writer too: its own lock, held as long as the sweep's
     with DirLock(sweep_dir, "sweep directory"), store.lock() if store is not None else nullcontext():
-        return _run_locked(config, sweep_dir, reconcile(read_plan(sweep_dir), plan, sweep_dir), store)
+        plan = reconcile(read_plan(sweep_dir), plan, sweep_dir)
+        return _run_locked(config, sweep_dir, plan, store, Stop() if stop is None else stop)
 
 
 def _run_locked(
-    config: SweepConfig, sweep_dir: Path, plan: SweepPlan, store: ResultsStore | None
+    config: SweepConfig, sweep_dir: Path, plan: SweepPlan, store: ResultsStore | None, stop: Stop
 ) -> SweepOutcome:
     tasks = make_tasks(config, sweep_dir, plan)
     ensure_dir(sweep_dir / "runs", "sweep directory")
@@ -136,11 +144,13 @@ def _run_locked(
                 gpus_per_run=config.gpus_per_run,
                 on_result=on_result,
                 on_start=on_start,
+                stop=stop,
             )
         else:
             from sonic_rgc.sweep.local import launch_local
 
-            launch_local(tasks, config.max_parallel, on_result, on_start=on_start)
+            execute = functools.partial(execute_run, stop=stop)
+            launch_local(tasks, config.max_parallel, on_result, execute, on_start=on_start, stop=stop)
     finally:
         bar.close()
     return SweepOutcome(sweep_dir, plan, results)

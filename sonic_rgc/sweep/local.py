@@ -9,7 +9,7 @@ import concurrent.futures
 from collections.abc import Callable, Sequence
 from typing import TypeVar
 
-from sonic_rgc.sweep.runner import RunResult, execute_run
+from sonic_rgc.sweep.runner import RunResult, Stop, execute_run
 
 Task = TypeVar("Task")
 
@@ -20,12 +20,20 @@ def launch_local(
     on_result: Callable[[RunResult], None],
     execute: Callable[[Task], RunResult] = execute_run,
     on_start: Callable[[Task], None] | None = None,
+    stop: Stop | None = None,
 ) -> None:
     """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes,
     ``on_start`` (from the pool's thread) as each gets a slot. Each task is ``execute(task)``: a
-    Figure 2 sweep's run by default, a controls agent for that track."""
+    Figure 2 sweep's run by default, a controls agent for that track.
 
-    def start_and_execute(task: Task) -> RunResult:
+    Once ``stop`` is requested no task gets a slot any more (the pool's shutdown would otherwise start
+    every queued one); the running ones end as their ``execute`` returns, which stops its subprocesses
+    through the same ``stop``.
+    """
+
+    def start_and_execute(task: Task) -> RunResult | None:
+        if stop is not None and stop.requested:
+            return None
         if on_start is not None:
             on_start(task)
         return execute(task)
@@ -33,4 +41,6 @@ def launch_local(
     with concurrent.futures.ThreadPoolExecutor(max_workers=max_parallel, thread_name_prefix="sweep") as pool:
         futures = [pool.submit(start_and_execute, task) for task in tasks]
         for future in concurrent.futures.as_completed(futures):
-            on_result(future.result())
+            result = future.result()
+            if result is not None:
+                on_result(result)

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import importlib
 import os
+import time
 from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any, TypeVar
 
 from sonic_rgc.errors import ConfigError, SonicRgcError
-from sonic_rgc.sweep.runner import RunResult, execute_run, package_root
+from sonic_rgc.sweep.runner import RunResult, Stop, execute_run, package_root
 
 Task = TypeVar("Task")
 
@@ -86,6 +87,14 @@ def start_local_cluster(*, num_cpus: int, runtime_env: dict[str, object]) -> Mod
     return ray
 
 
+STOP_POLL_S = 0.5
+"""How often the driver, waiting on its Ray tasks, checks whether it was told to stop."""
+
+STOP_MARGIN_S = 10.0
+"""How long past the stop's grace the driver waits for its cancelled tasks before shutting Ray down
+(which kills their workers; their subprocesses die with them)."""
+
+
 def _sweep_run_name(task: Any) -> str:
     return task.run.name
 
@@ -101,6 +110,7 @@ def launch_ray(
     execute: Callable[[Task], RunResult] = execute_run,
     name: Callable[[Task], str] = _sweep_run_name,
     on_start: Callable[[Task], None] | None = None,
+    stop: Stop | None = None,
 ) -> None:
     """Execute ``tasks`` as Ray tasks of ``cpus_per_run`` CPUs and ``gpus_per_run`` GPUs each.
 
@@ -112,6 +122,10 @@ def launch_ray(
     On a local cluster the driver hands Ray at most ``max_parallel`` tasks at a time, each into a free
     slot, and calls ``on_start`` as it does; on a cluster of your own every task is queued at once and
     the cluster places them, so the driver cannot tell when one starts and ``on_start`` is not called.
+
+    Once ``stop`` is requested no task is handed to Ray any more and the running ones are cancelled
+    (``ray.cancel``: a KeyboardInterrupt in the task, on which the runner stops its subprocess); a
+    cancelled task is reported ``interrupted``. The driver waits for them a bounded time.
     """
     runtime_env = {"env_vars": worker_env()}
     try:
@@ -130,18 +144,32 @@ def launch_ray(
         queue = list(tasks)
         window = max_parallel if address is None else len(queue)
         pending: dict[Any, Task] = {}
+        deadline: float | None = None
         while queue or pending:
+            if stop is not None and stop.requested and deadline is None:
+                queue.clear()
+                for ref in pending:
+                    ray.cancel(ref)
+                deadline = time.monotonic() + stop.grace_s + STOP_MARGIN_S
             while queue and len(pending) < window:
                 task = queue.pop(0)
                 if on_start is not None and address is None:
                     on_start(task)
                 pending[remote.remote(task)] = task
-            ready, _ = ray.wait(list(pending), num_returns=1)
+            if deadline is not None and (not pending or time.monotonic() > deadline):
+                break
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=STOP_POLL_S)
+            if not ready:
+                continue
             task = pending.pop(ready[0])
             try:
                 result = ray.get(ready[0])
+            except ray.exceptions.TaskCancelledError:
+                result = RunResult(name(task), "interrupted", 0.0, error="its Ray task was cancelled")
             except ray.exceptions.RayError as exc:
                 result = RunResult(name(task), "failed", 0.0, error=f"the Ray task failed: {exc}")
             on_result(result)
+        for task in pending.values():  # still running past the deadline: shutting Ray down ends them
+            on_result(RunResult(name(task), "interrupted", 0.0, error="its Ray task did not stop in time"))
     finally:
         ray.shutdown()
