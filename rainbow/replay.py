@@ -160,10 +160,12 @@ class ReplayBuffer:
     # --- memory --------------------------------------------------------------------------------
     @staticmethod
     def planned_nbytes(capacity: int, obs_shape: tuple[int, int, int] = (4, 84, 84)) -> int:
-        """Bytes the buffer's arrays take at this capacity (frames, per-slot fields, sum tree)."""
+        """Bytes the buffer's arrays take at this capacity (frames, per-slot fields, sum tree), computed
+        without allocating any of them, so a capacity too large for the machine can be refused."""
         frame_bytes = capacity * int(np.prod(obs_shape[1:]))
         slot_bytes = capacity * sum(np.dtype(dt).itemsize for dt in _PER_SLOT_DTYPES.values())
-        tree_bytes = SumTree(capacity).nodes.nbytes
+        depth = max(1, int(np.ceil(np.log2(capacity))))  # the sum tree's, as SumTree computes it
+        tree_bytes = 2 * (1 << depth) * np.dtype(np.float64).itemsize
         return frame_bytes + slot_bytes + tree_bytes
 
     @property

@@ -5,6 +5,11 @@ final or newest checkpoint) or a checkpoint file, plays ``episodes_per_level`` e
 each level across parallel workers (lockstep, so a seed gives the same results for the same number
 of workers), and writes per-episode and per-level results as CSV and JSON, plus optional GIFs of the
 agent's view of one episode per level.
+
+The levels come from the run directory's split, with a warning when the checkpoint trained on
+another; a checkpoint evaluated outside its run directory is scored on the split it carries (the one
+it trained on). Episodes are handed to the workers as they free up, from a stream: a large
+``--episodes`` costs time, not the memory of a list of every episode.
 """
 
 from __future__ import annotations
@@ -12,19 +17,23 @@ from __future__ import annotations
 import collections
 import csv
 import dataclasses
-from collections.abc import Sequence
+import os
+import sys
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import EnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
-from sonic_rgc.errors import CheckpointError, ConfigError, check_choice, check_positive_int
+from sonic_rgc.errors import CheckpointError, ConfigError, LevelError, check_choice, check_positive_int
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
-from sonic_rgc.levels import Level, is_ale_game, load_split
-from sonic_rgc.rundir import EvalDir, RunDir
+from sonic_rgc.levels import Level, Split, is_ale_game, load_split
+from sonic_rgc.rundir import EvalDir, RunDir, named_levels
 from sonic_rgc.train.checkpoint import load_checkpoint
 from sonic_rgc.train.config import POLICIES, TrainConfig, observation_shape, run_action_count
 
@@ -70,6 +79,26 @@ class LevelResult:
     mean_length_steps: float
 
 
+def oversubscription(workers: int, option: str = "--num-envs") -> str | None:
+    """A warning when ``workers`` environment workers outnumber the CPU cores this process may use.
+
+    Each worker is a process that emulates flat out, so past one per core they only take turns (and
+    crowd out the learner): more of them is slower, not faster. None when they fit.
+    """
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if workers <= cores:
+        return None
+    return (
+        f"{workers} environment workers ({option}) share {cores} CPU core(s): they take turns, which is "
+        f"slower, not faster; use {option} {cores} or fewer"
+    )
+
+
+def warn(message: str) -> None:
+    """One line for the user on stderr, apart from the results on stdout."""
+    print(f"warning: {message}", file=sys.stderr)
+
+
 def resolve_checkpoint(source: Path) -> tuple[Path, RunDir | None]:
     """A checkpoint file and its run directory from a run directory or a checkpoint path."""
     source = Path(source)
@@ -88,15 +117,74 @@ def resolve_checkpoint(source: Path) -> tuple[Path, RunDir | None]:
     )
 
 
-def load_agent(
-    checkpoint_path: Path, device: str = "auto", split_source: Path | str | None = None
-) -> tuple[RainbowAgent, TrainConfig]:
-    """The agent stored in a checkpoint, on ``device``, and the run's config (``split_source``: the
-    run's split file, which sets the action count; default the config's split)."""
-    data = load_checkpoint(checkpoint_path)
+def checkpoint_config(data: dict[str, Any], checkpoint_path: Path) -> TrainConfig:
+    """The config of the run that wrote a loaded checkpoint."""
     try:
-        config = TrainConfig.from_dict(data["config"])
-        split = load_split(split_source) if split_source is not None else None
+        return TrainConfig.from_dict(data["config"])
+    except (KeyError, TypeError) as exc:
+        raise CheckpointError(
+            f"checkpoint {checkpoint_path} does not hold a run's config ({exc!r})"
+        ) from None
+
+
+def carried_split(data: dict[str, Any], checkpoint_path: Path, config: TrainConfig) -> Split | None:
+    """The split a checkpoint trained on (the ``split.csv`` text it carries), or None for a checkpoint
+    written before checkpoints carried it."""
+    text = data.get("split")
+    if not isinstance(text, str):
+        return None
+    with tempfile.TemporaryDirectory() as folder:  # load_split reads files: the split gets its name back
+        path = Path(folder) / f"{Path(config.split).stem}.csv"
+        path.write_text(text, encoding="utf-8")
+        try:
+            return load_split(path)
+        except LevelError as exc:
+            where = str(exc).replace(str(path), "the split it carries")
+            raise CheckpointError(f"checkpoint {checkpoint_path}: {where}") from None
+
+
+def scored_split(
+    checkpoint_path: Path, run: RunDir | None, data: dict[str, Any], config: TrainConfig
+) -> tuple[Split, str]:
+    """The split an evaluation scores on and where it comes from, with a warning when it may not be
+    the one the agent trained on.
+
+    Inside a run directory it is the run's ``split.csv`` (warned about if the checkpoint trained on
+    another); outside one, the split the checkpoint carries, since the split file the config names
+    may read otherwise by now. A checkpoint older than that falls back to the config's split file,
+    with a warning that it is read as it is now.
+    """
+    trained = carried_split(data, checkpoint_path, config)
+    if run is not None:
+        split = load_split(run.split)
+        if trained is not None and _levels(trained) != _levels(split):
+            warn(
+                f"{checkpoint_path} trained on another split ({_count(trained)}) than {run.split} lists "
+                f"now ({_count(split)}); scoring on {run.split}"
+            )
+        return split, str(run.split)
+    if trained is not None:
+        return trained, f"carried by {checkpoint_path}"
+    warn(
+        f"{checkpoint_path} is outside a run directory and records no split (it predates checkpoints "
+        f"that carry one): scoring on {config.split} as that file reads now"
+    )
+    return load_split(config.split), config.split
+
+
+def _levels(split: Split) -> tuple[set[Level], set[Level]]:
+    return set(split.train), set(split.test)
+
+
+def _count(split: Split) -> str:
+    return f"{len(split.train)} training and {len(split.test)} test levels"
+
+
+def load_agent(
+    data: dict[str, Any], checkpoint_path: Path, config: TrainConfig, split: Split, device: str = "auto"
+) -> RainbowAgent:
+    """The agent stored in a loaded checkpoint, on ``device`` (``split`` sets its action count)."""
+    try:
         agent = RainbowAgent(
             config.rainbow,
             run_action_count(config, split),
@@ -107,13 +195,23 @@ def load_agent(
         agent.load_state_dict({k: v for k, v in data["agent"].items() if k != "replay"})
     except (KeyError, TypeError, RuntimeError) as exc:
         raise CheckpointError(f"checkpoint {checkpoint_path} does not hold a usable agent ({exc!r})") from exc
-    return agent, config
+    return agent
 
 
-def select_levels(selection: str | Sequence[str], split_source: Path | str) -> list[tuple[Level, str]]:
-    """(level, set name) pairs: ``train``, ``test`` or ``all`` of the split, or explicit level names."""
+def level_names(selection: str | Sequence[str]) -> list[str] | None:
+    """The named levels of a selection (``GAME/STATE`` normalised), or None for a level set."""
     if isinstance(selection, str) and selection in LEVEL_SETS:
-        split = load_split(split_source)
+        return None
+    names = [selection] if isinstance(selection, str) else list(selection)
+    if not names:
+        raise ConfigError("--levels: give train, test, all, or one or more GAME/STATE level names")
+    return [str(Level.parse(name)) for name in names]
+
+
+def select_levels(selection: str | Sequence[str], split: Split, where: str) -> list[tuple[Level, str]]:
+    """(level, set name) pairs: ``train``, ``test`` or ``all`` of the split, or explicit level names
+    (``where`` says where the split comes from, for the message when it lacks the asked set)."""
+    if isinstance(selection, str) and selection in LEVEL_SETS:
         chosen = []
         if selection in ("train", "all"):
             chosen += [(lvl, "train") for lvl in split.train]
@@ -121,45 +219,59 @@ def select_levels(selection: str | Sequence[str], split_source: Path | str) -> l
             chosen += [(lvl, "test") for lvl in split.test]
         if not chosen:
             raise ConfigError(
-                f"--levels {selection}: the run's split {split.name} ({split_source}) has no {selection} "
+                f"--levels {selection}: the run's split {split.name} ({where}) has no {selection} "
                 "levels (no row with set=test); evaluate --levels train, or name levels with "
                 "--levels GAME/STATE ..."
             )
         return chosen
-    names = [selection] if isinstance(selection, str) else list(selection)
-    if not names:
-        raise ConfigError("--levels: give train, test, all, or one or more GAME/STATE level names")
-    split = load_split(split_source)
     sets = {lvl: "train" for lvl in split.train} | {lvl: "test" for lvl in split.test}
-    levels = [Level.parse(name) for name in names]
-    return [(lvl, sets.get(lvl, "other")) for lvl in levels]
+    return [(lvl, sets.get(lvl, "other")) for lvl in map(Level.parse, level_names(selection) or [])]
+
+
+def episode_jobs(
+    chosen: Sequence[tuple[Level, str]], episodes_per_level: int
+) -> Iterator[tuple[Level, str, int]]:
+    """Every (level, set, episode index) to play, level by level, made as the workers ask for them."""
+    for level, set_name in chosen:
+        for episode in range(episodes_per_level):
+            yield level, set_name, episode
 
 
 def run_episodes(
     agent: RainbowAgent,
     factory: EnvFactory,
-    jobs: list[tuple[Level, str, int]],
+    jobs: Iterable[tuple[Level, str, int]],
     *,
     num_envs: int,
     seed: int,
     record_first: bool = False,
     policy: str = "greedy",
 ) -> tuple[list[EpisodeResult], dict[str, list[np.ndarray]]]:
-    """Play ``jobs`` (level, set, episode index) with ``policy`` (EVAL_POLICIES) on ``num_envs`` workers."""
+    """Play ``jobs`` (level, set, episode index) with ``policy`` (EVAL_POLICIES) on ``num_envs`` workers.
+
+    ``jobs`` is drawn from as workers free up (it may be a long stream); an episode whose worker died
+    is played again before the next one is drawn.
+    """
     random_actions = np.random.default_rng(seed) if policy == "random" else None
-    queue = collections.deque(jobs)
+    pending = iter(jobs)
+    again: collections.deque[tuple[Level, str, int]] = collections.deque()
     results: list[EpisodeResult] = []
     frames: dict[str, list[np.ndarray]] = {}
     slots: list[tuple[Level, str, int] | None] = [None] * num_envs
     obs: dict[int, np.ndarray] = {}
     recording: dict[int, str] = {}
     with EnvWorkers(factory, num_envs, seed) as workers:
-        while queue or any(s is not None for s in slots):
+        while True:
             assignments = {}
             for i in range(num_envs):
-                if slots[i] is None and queue:
-                    slots[i] = queue.popleft()
-                    assignments[i] = slots[i][0]
+                if slots[i] is None:
+                    job = again.popleft() if again else next(pending, None)
+                    if job is None:
+                        break
+                    slots[i] = job
+                    assignments[i] = job[0]
+            if not any(s is not None for s in slots):
+                break
             if assignments:
                 obs.update(workers.reset(assignments))
                 for i in assignments:
@@ -176,7 +288,7 @@ def run_episodes(
             for i in busy:
                 result = step[i]
                 if result.failed:
-                    queue.appendleft(slots[i])
+                    again.appendleft(slots[i])
                     slots[i] = None
                     recording.pop(i, None)
                     continue
@@ -273,22 +385,35 @@ def evaluate(
     check_positive_int("--episodes", episodes_per_level)
     check_positive_int("--num-envs", num_envs)
     check_choice("--policy", policy, EVAL_POLICIES)
+    named = level_names(levels)
     checkpoint, run = resolve_checkpoint(source)
     if out_dir is None:  # a checkpoint outside a run directory gets the same eval/ folder beside it
         base = run if run is not None else RunDir(checkpoint.parent)
-        out_dir = base.evaluation(checkpoint.stem, levels if isinstance(levels, str) else "custom").root
+        level_part = named_levels(named) if named is not None else str(levels)
+        out_dir = base.evaluation(checkpoint.stem, level_part).root
     out = EvalDir(ensure_dir(out_dir, "--out-dir"))  # before the episodes are played, not after
-    agent, config = load_agent(checkpoint, device, run.split if run is not None else None)
+    data = load_checkpoint(checkpoint)
+    config = checkpoint_config(data, checkpoint)
+    split, where = scored_split(checkpoint, run, data, config)
+    agent = load_agent(data, checkpoint, config, split, device)
     agent.seed_acting(seed)
-    split_source = run.split if run is not None else config.split
-    chosen = select_levels(levels, split_source)
+    chosen = select_levels(levels, split, where)
     env_options = config.env
     if time_limit_steps is not None:
         env_options = dataclasses.replace(env_options, time_limit_steps=time_limit_steps)
     factory = EnvFactory(backend=backend or config.backend, options=env_options)
-    jobs = [(lvl, set_name, e) for lvl, set_name in chosen for e in range(episodes_per_level)]
+    workers = min(num_envs, len(chosen) * episodes_per_level)
+    crowded = oversubscription(workers)
+    if crowded is not None:
+        warn(crowded)
     results, frames = run_episodes(
-        agent, factory, jobs, num_envs=min(num_envs, len(jobs)), seed=seed, record_first=video, policy=policy
+        agent,
+        factory,
+        episode_jobs(chosen, episodes_per_level),
+        num_envs=workers,
+        seed=seed,
+        record_first=video,
+        policy=policy,
     )
     summary = summarise(results)
     _write_csv(out.episodes_csv, results)

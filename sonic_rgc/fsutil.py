@@ -32,12 +32,44 @@ TMP_SUFFIX = ".tmp"
 LOCK_FILE = ".sonic-rgc.lock"
 """The file :class:`DirLock` locks inside the folder it guards (it holds the holder's PID)."""
 
+_NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+"""The errors of a full disk (or a spent quota)."""
+
+
+class DiskFullError(PathError):
+    """An atomic write ran out of disk space. Nothing was replaced (the write goes to a temporary file,
+    removed again), so the message names the file and says to free space, then ``advice``."""
+
+    def __init__(self, path: Path, reason: str, advice: str = "run the command again") -> None:
+        self.path, self.reason = path, reason
+        super().__init__(
+            f"no space left on the device to write {path} ({reason}); the write was abandoned and nothing "
+            f"was replaced: free some space, then {advice}"
+        )
+
+
+def _no_space(exc: BaseException) -> OSError | None:
+    """The full-disk OSError behind ``exc``, if any: a writer such as ``torch.save`` reports it as its
+    own error, and closing the file then fails again, so it can sit anywhere in the chain."""
+    seen: set[int] = set()
+    pending: list[BaseException | None] = [exc]
+    while pending:
+        current = pending.pop()
+        if current is None or id(current) in seen:
+            continue
+        seen.add(id(current))
+        if isinstance(current, OSError) and current.errno in _NO_SPACE:
+            return current
+        pending += [current.__cause__, current.__context__]
+    return None
+
 
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path`` for writing; on success rename it to ``path``.
 
-    If the body raises, the temporary file is removed and ``path`` is left as it was.
+    If the body raises, the temporary file is removed and ``path`` is left as it was; a full disk is
+    a :class:`DiskFullError` naming ``path`` (one line, where it used to be a chain of tracebacks).
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes whole files; mode must be 'w' or 'wb', not {mode!r}")
@@ -51,9 +83,12 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[A
             os.fsync(fh.fileno())
         os.chmod(tmp_name, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp_name, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
+        full = _no_space(exc)
+        if full is not None:
+            raise DiskFullError(target, os_reason(full)) from None
         raise
     _fsync_dir(target.parent)
 

@@ -38,8 +38,10 @@ files it shares with a run directory and adds its own::
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -126,6 +128,27 @@ _CURVE_EVALUATION = re.compile(rf"{PERIODIC_PREFIX}(\d+)-{CURVE_LEVEL_SET}")
 def evaluation_name(checkpoint_stem: str, levels: str) -> str:
     """The folder name of an evaluation under ``eval/``: ``<checkpoint stem>-<level set>``."""
     return f"{checkpoint_stem}-{levels}"
+
+
+NAMED_LEVELS_SLUG = 40
+"""At most this many characters of an evaluation folder name the levels' states take."""
+
+
+def named_levels(levels: Sequence[str]) -> str:
+    """The level part of the folder of an evaluation on named levels (``evaluate.py --levels GAME/STATE
+    ...``): a readable slug of their states, then a short hash of the whole list.
+
+    One name for every list of named levels would make each such evaluation overwrite the last; the
+    hash gives each list its own folder, the same one whatever the order the levels are named in
+    (``GreenHillZone.Act1+MarbleZone.Act2-3f2a9c1e``). The slug keeps only characters safe in a
+    folder name and is cut to :data:`NAMED_LEVELS_SLUG`; with the hash it can never read ``train``,
+    ``test`` or ``all``, so it never takes a level set's folder.
+    """
+    names = sorted(set(levels))
+    digest = hashlib.sha256("\n".join(names).encode("utf-8")).hexdigest()[:8]
+    states = "+".join(name.rpartition("/")[2] for name in names)
+    slug = re.sub(r"[^A-Za-z0-9._+-]+", "-", states).strip(".-+")[:NAMED_LEVELS_SLUG].rstrip(".-+")
+    return f"{slug}-{digest}" if slug else digest
 
 
 @dataclass(frozen=True)

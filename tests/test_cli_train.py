@@ -389,3 +389,42 @@ def test_train_and_evaluate_a_real_atari_rom_with_the_der_preset(tmp_path: Path)
     assert all(float(e["contest_return"]) % 100 == 0 for e in episodes)
     assert max(float(e["contest_return"]) for e in episodes) >= 100
     assert "KungFuMaster" in evaluation.stdout
+
+
+def test_a_replay_the_machine_cannot_hold_is_refused_before_the_run_directory(tmp_path: Path) -> None:
+    """It used to be a numpy MemoryError traceback, leaving a run directory with nothing in it."""
+    run_dir = tmp_path / "r"
+    args = ["--split", "sonic1-split1", "--backend", "synthetic", "--rainbow.replay-capacity", "100000000000"]
+    result = run([*TRAIN, *args, "--total-steps", "1000", "--run-dir", str(run_dir)])
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(
+        "error: the replay of --rainbow.replay-capacity 100,000,000,000 transitions plans "
+        "711,299,023,255,552 bytes (662448.8 GiB), more than this machine's "
+    )
+    assert line.endswith(" GiB of memory and swap: lower --rainbow.replay-capacity")
+    assert not run_dir.exists()
+
+
+def test_a_replay_that_would_fill_more_than_the_memory_available_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rainbow.replay import ReplayBuffer
+    from sonic_rgc.errors import ConfigError
+    from sonic_rgc.train import trainer
+    from sonic_rgc.train.config import TrainConfig
+
+    monkeypatch.setattr(trainer, "_memory", lambda: (64 * 2**30, 2**29))  # 64 GiB in all, 0.5 GiB free
+    config = TrainConfig(split="sonic1-split1", backend="synthetic", total_steps=200_000)
+    capacity = config.rainbow.replay_capacity
+    held = min(capacity, config.total_steps)
+    filled = ReplayBuffer.planned_nbytes(held, (4, 84, 84))
+    assert filled > 2**29
+    with pytest.raises(ConfigError) as info:
+        trainer.train(config, tmp_path / "r")
+    assert str(info.value) == (
+        f"the replay of --rainbow.replay-capacity {capacity:,} transitions would fill {filled:,} bytes "
+        f"({filled / 2**30:.1f} GiB, {held:,} transitions) within --total-steps, more than the 0.5 GiB of "
+        "memory available now: lower --rainbow.replay-capacity or free memory"
+    )
+    assert not (tmp_path / "r").exists()

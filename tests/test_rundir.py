@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -63,3 +64,18 @@ def test_evaluations_are_named_by_checkpoint_stem_and_level_set(tmp_path: Path) 
         (500, "step_000000000500-test"),
         (1_000, "step_000000001000-test"),
     ]
+
+
+def test_named_level_evaluations_are_named_by_their_levels() -> None:
+    """A readable slug of the states and a hash of the list: stable, short, safe, never a level set's."""
+    green = "SonicTheHedgehog-Genesis-v0/GreenHillZone.Act1"
+    marble = "SonicTheHedgehog-Genesis-v0/MarbleZone.Act2"
+    both = rundir.named_levels([green, marble])
+    assert re.fullmatch(r"GreenHillZone\.Act1\+MarbleZone\.Act2-[0-9a-f]{8}", both)
+    assert both == rundir.named_levels([marble, green, marble])  # order and repeats do not matter
+    assert rundir.named_levels([green]) != both != rundir.named_levels([green, "Other-v0/MarbleZone.Act2"])
+    many = rundir.named_levels([f"G/Level{i}.Act{i}" for i in range(50)])
+    odd = rundir.named_levels(["G/../we ird/.hidden"])
+    for name in (both, many, odd):
+        assert re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*-[0-9a-f]{8}", name), name
+        assert len(name) <= rundir.NAMED_LEVELS_SLUG + 9

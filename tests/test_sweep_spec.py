@@ -154,6 +154,20 @@ def test_invalid_sweeps_are_config_errors(tmp_path: Path, overrides: dict, messa
         os.chdir(cwd)
 
 
+def test_curve_points_are_refused_for_a_split_without_test_levels(tmp_path: Path) -> None:
+    """Learning-curve points are test-level evaluations, so they need test levels; without curve points
+    the split's runs are evaluated on their training levels alone, which is allowed."""
+    with pytest.raises(ConfigError) as info:
+        build_plan(config(tmp_path, splits=["sonic1-split1", "atari100k-kungfumaster"], curve_points=2))
+    assert str(info.value) == (
+        "--curve-points 2 evaluates checkpoints on the test levels, but split atari100k-kungfumaster has "
+        "none; use --curve-points 0 for it (its runs are evaluated on their training levels)"
+    )
+    atari = config(tmp_path, splits=["atari100k-kungfumaster"], curricula=["joint"], curve_points=0)
+    plan = build_plan(atari)
+    assert [run.name for run in plan.runs] == ["atari100k-kungfumaster-joint-s0"]
+
+
 def test_an_existing_sweep_continues_or_extends_but_never_changes(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
     plan = build_plan(config(tmp_path, seeds=[0, 1], curricula=["joint", "rgc"]))

@@ -331,10 +331,16 @@ def build_plan(config: SweepConfig) -> SweepPlan:
     splits: list[tuple[str, str]] = []
     for text in config.splits:
         try:
-            stem = load_split(text).name
+            split = load_split(text)
         except SonicRgcError as exc:
             raise ConfigError(f"--splits {text!r} does not load: {exc}") from None
-        splits.append((_split_arg(text), stem))
+        if config.curve_points and not split.test:  # refused now, not after a run's whole training
+            raise ConfigError(
+                f"--curve-points {config.curve_points} evaluates checkpoints on the test levels, but split "
+                f"{split.name} has none; use --curve-points 0 for it (its runs are evaluated on their "
+                "training levels)"
+            )
+        splits.append((_split_arg(text), split.name))
     curricula = [parse_curriculum(spec) for spec in config.curricula]
 
     runs = [

@@ -25,7 +25,11 @@ VERSION = 1
 
 
 def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` (plus format and version keys) to ``path`` atomically."""
+    """Write ``payload`` (plus format and version keys) to ``path`` atomically.
+
+    A disk that fills meanwhile is a :class:`~sonic_rgc.fsutil.DiskFullError` naming ``path``: the
+    temporary file is removed and every checkpoint written before stands, so nothing is lost.
+    """
     data = {"format": FORMAT, "version": VERSION, **payload}
     atomic_write_with(path, lambda fh: torch.save(data, fh))
 

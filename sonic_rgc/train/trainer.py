@@ -23,13 +23,15 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from rainbow.agent import RainbowAgent, resolve_device
+from rainbow.replay import ReplayBuffer
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import BACKENDS, EnvFactory, backend_options
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError, check_choice
-from sonic_rgc.fsutil import atomic_write_json, atomic_write_text
+from sonic_rgc.evaluate import oversubscription
+from sonic_rgc.fsutil import DiskFullError, atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, is_ale_game, load_split
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
 from sonic_rgc.seeding import TRAINER_STREAMS, derive_seed
@@ -94,6 +96,57 @@ def resolve_config(config: TrainConfig, backend: str) -> TrainConfig:
     return dataclasses.replace(config, backend=backend, env=env, curriculum_options=options).validate()
 
 
+def _memory() -> tuple[int, int] | None:
+    """(bytes of memory and swap in all, bytes available now) from /proc/meminfo, else from sysconf
+    (without swap); None where neither says."""
+    try:
+        fields = dict(line.split(":", 1) for line in Path("/proc/meminfo").read_text().splitlines())
+        kib = {key: int(value.split()[0]) for key, value in fields.items()}
+        total = kib["MemTotal"] + kib.get("SwapTotal", 0)
+        return total * 1024, (kib["MemAvailable"] + kib.get("SwapFree", 0)) * 1024
+    except (OSError, ValueError, KeyError, IndexError):
+        pass
+    try:
+        page = os.sysconf("SC_PAGE_SIZE")
+        return os.sysconf("SC_PHYS_PAGES") * page, os.sysconf("SC_AVPHYS_PAGES") * page
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def check_replay_fits(config: TrainConfig) -> None:
+    """Refuse a replay the machine cannot hold, in one line with its planned bytes, before a run
+    directory is made (numpy's MemoryError used to leave a traceback and an empty run directory).
+
+    Its arrays are allocated at full capacity but only touched as they fill: one larger than memory
+    and swap together cannot be allocated at all, and one whose part the run fills (at most one
+    transition per training step) does not fit in the memory available now would get the run killed
+    once it fills.
+    """
+    capacity, shape = config.rainbow.replay_capacity, observation_shape(config.env)
+    memory = _memory()
+    if memory is None:
+        return
+    total, available = memory
+    held = min(capacity, config.total_steps)
+    planned, filled = ReplayBuffer.planned_nbytes(capacity, shape), ReplayBuffer.planned_nbytes(held, shape)
+    replay = f"the replay of --rainbow.replay-capacity {capacity:,} transitions"
+    if planned > total:
+        raise ConfigError(
+            f"{replay} plans {planned:,} bytes ({_gib(planned)}), more than this machine's {_gib(total)} "
+            "of memory and swap: lower --rainbow.replay-capacity"
+        )
+    if filled > available:
+        raise ConfigError(
+            f"{replay} would fill {filled:,} bytes ({_gib(filled)}, {held:,} transitions) within "
+            f"--total-steps, more than the {_gib(available)} of memory available now: lower "
+            "--rainbow.replay-capacity or free memory"
+        )
+
+
+def _gib(nbytes: int) -> str:
+    return f"{nbytes / 2**30:.1f} GiB"
+
+
 def _split_csv(split: Split) -> str:
     rows = ["game,state,set"]
     rows += [f"{lvl.game},{lvl.state},train" for lvl in split.train]
@@ -121,13 +174,22 @@ class TrainingSession:
             seeds["curriculum"],
             config.curriculum_options,
         )
-        self.agent = RainbowAgent(
-            config.rainbow,
-            run_action_count(config, split),
-            observation_shape(config.env),
-            device=self.device,
-            seed=seeds["agent"],
-        )
+        try:
+            self.agent = RainbowAgent(
+                config.rainbow,
+                run_action_count(config, split),
+                observation_shape(config.env),
+                device=self.device,
+                seed=seeds["agent"],
+            )
+        except MemoryError:  # past check_replay_fits only where the kernel refuses to over-commit memory
+            planned = ReplayBuffer.planned_nbytes(
+                config.rainbow.replay_capacity, observation_shape(config.env)
+            )
+            raise ConfigError(
+                f"the replay of --rainbow.replay-capacity {config.rainbow.replay_capacity:,} transitions "
+                f"({planned:,} bytes) cannot be allocated: lower --rainbow.replay-capacity or free memory"
+            ) from None
         self.worker_seed = seeds["workers"]
         self.eval_seed = seeds["evaluation"]
         self.counters = Counters()
@@ -300,6 +362,7 @@ class TrainingSession:
                 "agent": self.agent.state_dict(include_replay=self.config.save_replay),
                 "curriculum": self.curriculum.state_dict(),
                 "counters": dataclasses.asdict(self.counters),
+                "split": _split_csv(self.split),  # so an evaluation away from the run knows its levels
                 "next_checkpoint_step": self.next_checkpoint_step,
                 "elapsed_s": self.elapsed_s + self._since_start(),
                 "records": {
@@ -352,6 +415,9 @@ class TrainingSession:
         logged_from, heat_from = self._last_log_step, self._last_heat_step
         self.open_outputs()
         factory = EnvFactory(backend=self.config.backend, options=self.config.env)
+        crowded = oversubscription(self.config.num_envs)
+        if crowded is not None:
+            self.say(f"warning: {crowded}")
         try:
             with EnvWorkers(factory, self.config.num_envs, self.worker_seed) as workers:
                 loop = TrainingLoop(
@@ -387,6 +453,10 @@ class TrainingSession:
             self.save(final=True)
             self._write_learning_metadata()
             self.run_dir.done_marker.write_text(f"{self.counters.train_steps}\n", encoding="utf-8")
+        except DiskFullError as full:  # the checkpoints before it stand, so the run can go on from them
+            raise DiskFullError(
+                full.path, full.reason, f"continue with --resume {self.run_dir.root}"
+            ) from None
         finally:
             self.close_outputs()
         c, learned = self.counters, self.learning_summary()
@@ -419,6 +489,7 @@ def train(
             f"uses retro ({reason}); train with --backend synthetic or drop --env.difficulty"
         )
     resolved = resolve_config(config, backend)
+    check_replay_fits(resolved)  # before the run directory exists, so a retry needs no --force
     device = resolve_device(config.device)
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config)
     with claim_run_dir(run_dir, force=force) as run:  # locked: one process per run directory
@@ -449,6 +520,7 @@ def resume(run_dir: Path, *, quiet: bool | None = None) -> RunDir:
             )
             return run
         split = load_split(run.split)
+        check_replay_fits(config)
         session = TrainingSession(config, run, split, quiet=quiet)
         found = load_resume_checkpoint(run)
         if found is None:
