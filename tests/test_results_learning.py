@@ -1,4 +1,4 @@
-"""The CPU-scale benchmark's report: training windows, the gap's interval, power, and the CLI."""
+"""The CPU-scale benchmark's report: training windows, the gap's interval, its power table, and the CLI."""
 
 from __future__ import annotations
 
@@ -12,17 +12,15 @@ import numpy as np
 import pytest
 
 from sonic_rgc.cli.figures import main_learning
-from sonic_rgc.results.errors import ResultsError
 from sonic_rgc.results.learning import (
-    agents_needed,
     episode_noise_variance,
-    power,
     ratio_band,
     report_markdown,
     split_report,
     training_windows,
 )
 from sonic_rgc.results.load import load_sweep
+from sonic_rgc.results.power import agents_needed
 from sonic_rgc.results.testing import (
     DAMAGED_RUN_FILES,
     Damage,
@@ -123,24 +121,6 @@ def test_ratio_band_resamples_paired_agents() -> None:
     spread = ratio_band(np.array([1.0, 4.0, 2.0, 6.0]), np.array([2.0, 2.0, 2.0, 2.0]), 2_000, rng)
     assert spread.mean == pytest.approx(13 / 8)
     assert spread.low < spread.mean < spread.high
-
-
-def test_power_grows_with_agents_and_stays_low_without_an_effect() -> None:
-    scores = np.random.default_rng(1).lognormal(mean=8.0, sigma=0.4, size=10)
-    few, many = power(scores, 3, experiments=200, reps=400), power(scores, 60, experiments=200, reps=400)
-    assert few < 0.5 < many
-    assert power(scores, 20, effect=1.0, experiments=200, reps=400) <= 0.1
-    assert power(np.full(5, 100.0), 2, experiments=20, reps=100) == 1.0  # no spread: always resolved
-    with pytest.raises(ResultsError, match="at least two agents"):
-        power([1.0], 5)
-
-
-def test_agents_needed_stops_at_the_first_count_with_enough_power() -> None:
-    n, tried = agents_needed(np.full(5, 100.0), candidates=[2, 5, 10])
-    assert n == 2 and list(tried) == [2]
-    noisy = np.array([1.0, 100.0, 1.0, 100.0])
-    n, tried = agents_needed(noisy, candidates=[2, 3])
-    assert n is None and list(tried) == [2, 3]
 
 
 def test_the_cli_writes_the_report_and_the_curves(tmp_path: Path) -> None:

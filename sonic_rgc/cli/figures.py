@@ -24,7 +24,6 @@ from sonic_rgc.results import (
 )
 from sonic_rgc.results.claims import claims_markdown, paper_claims
 from sonic_rgc.results.learning import (
-    agents_needed,
     curves_figure,
     group_joint_runs,
     read_random_play,
@@ -32,6 +31,7 @@ from sonic_rgc.results.learning import (
     split_report,
 )
 from sonic_rgc.results.per_level import per_level_markdown, per_level_rows, write_per_level_csv
+from sonic_rgc.results.power import agents_needed, power_markdown, power_rows
 from sonic_rgc.results.random_play import random_markdown, random_ratios, random_rows, read_random_dir
 from sonic_rgc.results.scoreless import scoreless_markdown, scoreless_rows
 from sonic_rgc.results.tables import missing_markdown
@@ -59,6 +59,12 @@ class Figure2Args:
     """Draw from the runs of the sweep's first N seeds only (in its plan's order, which is the order
     it runs them), so a figure drawn mid-sweep compares the same agents in every cell; the notes say
     which seeds and finished runs were left out. Default: every seed."""
+    power_agents: list[int] = field(default_factory=list)
+    """Agent counts per curriculum to try in a power table (power.md: for every split, level set and
+    curriculum, the agents' spread and the power to resolve --power-effect at each count, stopping at
+    80%), e.g. ``5 10 20 40 80 160 320``; none (the default) writes no power table."""
+    power_effect: float = 1.15
+    """The ratio between curricula the power table asks to resolve (the paper's 15%)."""
 
 
 @dataclass
@@ -129,6 +135,9 @@ def run_figure2(args: Figure2Args) -> list[Path]:
     ]
     if claims:
         written.append(_write_text(out_dir / "claims.md", claims_markdown(claims)))
+    if args.power_agents:
+        rows = power_rows(results, candidates=args.power_agents, effect=args.power_effect, seed=args.seed)
+        written.append(_write_text(out_dir / "power.md", power_markdown(rows, args.power_effect)))
     random_means = {(r.game, r.split, r.level_set): r.mean_return for r in random_table}
     curves = learning_curves(
         results, out_dir / "learning_curves", reps=args.reps, seed=args.seed, random=random_means

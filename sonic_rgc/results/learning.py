@@ -11,9 +11,9 @@ Read from a sweep (or its results store) of Joint runs and a random-play evaluat
 * **power**: how many agents per curriculum resolve a given ratio (the Figure 2 protocol: a 95%
   percentile bootstrap CI of the ratio of mean scores, agents resampled independently per side, that
   excludes 1), estimated by simulating experiments whose agents are drawn from the measured Joint
-  agents, one side's scores multiplied by the ratio; beside it, how much of the agents' spread the
-  evaluation episodes alone explain (the rest is agents that differ, which more evaluation episodes
-  would not remove).
+  agents, one side's scores multiplied by the ratio (``sonic_rgc.results.power``); beside it, how
+  much of the agents' spread the evaluation episodes alone explain (the rest is agents that differ,
+  which more evaluation episodes would not remove).
 """
 
 from __future__ import annotations
@@ -190,58 +190,6 @@ def split_report(
         updates=tuple(run.updates for run in runs),
         random=random,
     )
-
-
-def power(
-    scores: Sequence[float],
-    agents: int,
-    *,
-    effect: float = 1.15,
-    experiments: int = 400,
-    reps: int = 1_000,
-    seed: int = 0,
-) -> float:
-    """Share of simulated experiments with ``agents`` agents per curriculum that resolve ``effect``.
-
-    Each experiment draws two groups of agents (with replacement) from the measured ``scores``,
-    multiplies one group by ``effect``, and counts as resolved when the 95% percentile bootstrap CI
-    of the ratio of the groups' mean scores (each group resampled on its own, ``reps`` times) lies
-    above 1.
-    """
-    check_positive_int("agents", agents)
-    values = np.asarray(scores, dtype=float)
-    if len(values) < 2:
-        raise ResultsError("a power analysis needs the scores of at least two agents")
-    rng = np.random.default_rng(seed)
-    resolved = 0
-    for _ in range(experiments):
-        base = rng.choice(values, size=agents)
-        better = rng.choice(values, size=agents) * effect
-        low = np.quantile(
-            better[rng.integers(0, agents, size=(reps, agents))].mean(axis=1)
-            / base[rng.integers(0, agents, size=(reps, agents))].mean(axis=1),
-            0.025,
-        )
-        resolved += bool(low > 1.0)
-    return resolved / experiments
-
-
-def agents_needed(
-    scores: Sequence[float],
-    *,
-    effect: float = 1.15,
-    target: float = 0.8,
-    candidates: Sequence[int],
-    seed: int = 0,
-) -> tuple[int | None, dict[int, float]]:
-    """The fewest candidate agent counts whose :func:`power` reaches ``target`` (None if none does),
-    and the power of every candidate tried (in order, stopping at the first that reaches it)."""
-    tried: dict[int, float] = {}
-    for n in candidates:
-        tried[n] = power(scores, n, effect=effect, seed=seed)
-        if tried[n] >= target:
-            return n, tried
-    return None, tried
 
 
 def group_joint_runs(results: SweepResults) -> Mapping[str, list[RunResult]]:
