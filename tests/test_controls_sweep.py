@@ -85,6 +85,8 @@ def test_sweep_resumes_from_the_store_alone(tmp_path: Path) -> None:
     drawn = controls("draw", "pendulum", "--store", str(store), "--out-dir", str(tmp_path / "figures"))
     assert drawn.returncode == 0, drawn.stderr
     assert (tmp_path / "figures" / "figure3.csv").is_file()
+    claims = (tmp_path / "figures" / "figure3-claims.md").read_text()  # the claims, by the one rule
+    assert "no verdict yet: fewer than 5 agents a side" in claims and "Joint 2" in claims
 
 
 def test_a_store_of_another_budget_is_refused(tmp_path: Path) -> None:

@@ -79,9 +79,9 @@ def run(argv: list[str]) -> None:
             f"training steps, {learning['eval_steps']} evaluation steps"
         )
     elif isinstance(command, DrawCommand):
-        from sonic_rgc.controls.figures import draw
+        from sonic_rgc.controls.report import draw_report
 
-        for path in draw(command.store, command.task, command.out_dir or command.store):
+        for path in draw_report(command.store, command.task, command.out_dir or command.store):
             print(path)
     else:
         with stop_on_signals() as stop:

@@ -383,8 +383,8 @@ def _run_locked(sweep: ControlsSweepConfig, log: Callable[[str], None], stop: St
                             + "\n  ".join(failed))  # fmt: skip
     if not sweep.draw:
         return []
-    from sonic_rgc.controls.figures import draw
+    from sonic_rgc.controls.report import draw_report
 
-    paths = draw(Path(sweep.store), sweep.task, Path(sweep.store))
+    paths = draw_report(Path(sweep.store), sweep.task, Path(sweep.store))
     log(f"[controls] drew {', '.join(str(p) for p in paths)}")
     return paths

@@ -53,15 +53,35 @@ def comparable_verdict(low: float, high: float, margin: float = COMPARABLE_MARGI
     return at_least_verdict(low, high, 1.0 - margin, "Joint")
 
 
+def interval_verdict(
+    low: float, high: float, threshold: float, *, above: bool = True, strict: bool = False
+) -> str:
+    """The one verdict rule: a claim that a quantity lies ``above`` (or below) ``threshold`` holds when
+    its whole CI lies on that side, does not hold when the whole CI lies on the other side, and is not
+    resolved when the CI spans it. A bound may touch the threshold on the claim's side ("at least"),
+    unless ``strict`` ("beats", "drops"), where touching counts for the other side."""
+    side, other = ("above", "below") if above else ("below", "above")
+    lies_on_side = (low > threshold if strict else low >= threshold) if above else (
+        high < threshold if strict else high <= threshold
+    )
+    if lies_on_side:
+        return f"holds: the CI lies {side} {threshold:g}"
+    lies_beyond = (high <= threshold if strict else high < threshold) if above else (
+        low >= threshold if strict else low > threshold
+    )
+    if lies_beyond:
+        return f"does not hold: the CI lies {'at or ' if strict else ''}{other} {threshold:g}"
+    return f"not resolved: the CI spans {threshold:g}"
+
+
 def at_least_verdict(low: float, high: float, threshold: float, other: str) -> str:
     """ "At least ``threshold`` times ``other``": the CI lies at or above it."""
-    if low >= threshold:
-        return f"holds: the CI lies above {threshold:g}"
-    if high < threshold:
-        side = f", and RgC is below {other}" if high < 1.0 else ""
-        return f"does not hold: the CI lies below {threshold:g}{side}"
-    side = f"; RgC above {other}" if low > 1.0 else (f"; RgC below {other}" if high < 1.0 else "")
-    return f"not resolved: the CI spans {threshold:g}{side}"
+    verdict = interval_verdict(low, high, threshold)
+    if verdict.startswith("does not hold"):
+        return verdict + (f", and RgC is below {other}" if high < 1.0 else "")
+    if verdict.startswith("not resolved") and (low > 1.0 or high < 1.0):
+        return verdict + f"; RgC {'above' if low > 1.0 else 'below'} {other}"
+    return verdict
 
 
 def paper_claims(

@@ -1,15 +1,21 @@
-"""The power figures on the results pages are the ones the code draws from the committed store."""
+"""The figures quoted on the results pages are the ones the code draws from the committed stores."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
+from sonic_rgc.controls.claims import agent_counts, claims_markdown, task_claims
+from sonic_rgc.controls.figures import FIGURES, load_scores
+from sonic_rgc.controls.settings import TASKS
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.power import power_rows
 
 REPO = Path(__file__).resolve().parents[1]
 STORE = REPO / "docs" / "results" / "figure2-v2"
 POWER_MD = STORE / "figures" / "power.md"
+CONTROLS = REPO / "docs" / "results" / "controls"
 
 
 def table_rows(text: str) -> list[str]:
@@ -32,3 +38,12 @@ def test_learning_md_quotes_the_drawn_held_out_rows() -> None:
     section = page[page.index("## 6. Power") : page.index("## The targets")]
     quoted = [row for row in table_rows(section) if row.count("|") > 5]
     assert quoted == [row for row in drawn if "| test |" in row]
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_the_controls_claims_tables_are_drawn_from_the_store_and_quoted_whole(task: str) -> None:
+    drawn = (CONTROLS / f"{FIGURES[task]}-claims.md").read_text()
+    scores = load_scores(CONTROLS, task)
+    assert drawn == claims_markdown(task_claims(scores), agent_counts(scores))
+    page = (CONTROLS / "README.md").read_text()
+    assert drawn.rstrip("\n") in page  # the README shows the drawn table, every row, unedited
