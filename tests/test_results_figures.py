@@ -58,7 +58,9 @@ def test_figure2_and_learning_curves(tmp_path: Path) -> None:
     table = aggregate(results, reps=100)
     out = tmp_path / "out"
     assert_images(figure2(table.rows, out / "figure2", results.labels), out / "figure2")
-    assert_images(learning_curves(results, out / "curves", reps=100), out / "curves")
+    curves = learning_curves(results, out / "curves", reps=100)
+    assert curves is not None and curves[-1] == out / "curves.md"  # where the points were taken
+    assert_images(curves[:-1], out / "curves")
 
 
 def test_learning_curves_are_skipped_without_curve_points(tmp_path: Path) -> None:
@@ -91,14 +93,37 @@ def test_curve_points_are_pooled_on_the_checkpoint_grid() -> None:
     a = {5136: {"x": 100.0, "y": 300.0}, 10149: {"x": 400.0, "y": 400.0}, 20000: {"x": 900.0, "y": 1100.0}}
     b = {5175: {"x": 300.0, "y": 300.0}, 10768: {"x": 0.0, "y": 200.0}, 20000: {"x": 500.0, "y": 500.0}}
     pooled = pool_curve_points([a, b, {}], total_steps=20_000)
-    assert [step for step, _ in pooled] == [20_000 / 3, 40_000 / 3, 20_000.0]
-    assert [scores.tolist() for _, scores in pooled] == [[200.0, 300.0], [400.0, 100.0], [1000.0, 500.0]]
+    assert [p.grid_step for p in pooled] == [20_000 / 3, 40_000 / 3, 20_000.0]
+    assert [p.scores.tolist() for p in pooled] == [[200.0, 300.0], [400.0, 100.0], [1000.0, 500.0]]
+    assert [p.steps.tolist() for p in pooled] == [[5136, 5175], [10149, 10768], [20000, 20000]]
     # A late checkpoint (19.2k, an EPOpt round ending late) next to the final one: the final one counts.
     late = {9700: {"x": 10.0}, 14500: {"x": 20.0}, 19200: {"x": 30.0}, 20000: {"x": 40.0}}
     short = {9926: {"x": 1.0}, 14891: {"x": 2.0}, 20000: {"x": 3.0}}
     pooled = pool_curve_points([late, short], total_steps=20_000)
-    assert [step for step, _ in pooled] == [10_000.0, 15_000.0, 20_000.0]
-    assert [scores.tolist() for _, scores in pooled] == [[10.0, 1.0], [20.0, 2.0], [40.0, 3.0]]
+    assert [p.grid_step for p in pooled] == [10_000.0, 15_000.0, 20_000.0]
+    assert [p.scores.tolist() for p in pooled] == [[10.0, 1.0], [20.0, 2.0], [40.0, 3.0]]
+
+
+def test_epopts_late_checkpoints_are_drawn_and_listed_at_their_actual_steps(tmp_path: Path) -> None:
+    """EPOpt's rounds land its checkpoints thousands of steps after Joint's: the curves must not
+    compare them as if taken at one step, so each point sits at its own agents' mean actual step and
+    the table beside the figure says where every label's points were taken."""
+    planned = [("s1", label, seed) for label in ("joint", "epopt-epsilon0.2") for seed in range(2)]
+    write_sweep(tmp_path / "sweep", planned, total_steps=40_000)
+    due = {"joint": (20_100, 20_900), "epopt-epsilon0.2": (23_200, 27_500)}
+    for split, label, seed in planned:
+        step = due[label][seed]
+        write_run(
+            tmp_path / "sweep" / "runs" / f"{split}-{label}-s{seed}", curriculum=label.split("-")[0],
+            seed=seed, split=split, total_steps=40_000, train={"A.Act1": 1.0, "A.Act2": 1.0},
+            test={"B.Act1": 5.0}, curve={step: {"B.Act1": 2.0}},
+        )  # fmt: skip
+    written = learning_curves(load_sweep(tmp_path / "sweep"), tmp_path / "curves", reps=100)
+    assert written is not None and tmp_path / "curves.md" in written
+    table = (tmp_path / "curves.md").read_text()
+    assert "| s1 | joint | 20,000 | 2 | 20,500 (20,100-20,900) | 2 |" in table
+    assert "| s1 | epopt-epsilon0.2 | 20,000 | 2 | 25,350 (23,200-27,500) | 2 |" in table
+    assert "| s1 | epopt-epsilon0.2 | 40,000 | 2 | 40,000 (40,000-40,000) | 5 |" in table
 
 
 def test_played_windows_pool_every_training_episode_per_part_of_the_budget(tmp_path: Path) -> None:

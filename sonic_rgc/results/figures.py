@@ -10,7 +10,7 @@ import csv
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -123,33 +123,70 @@ def mean_band(values: np.ndarray, reps: int, rng: np.random.Generator) -> tuple[
     return mean, float(ci.low), float(ci.high)
 
 
-def pool_curve_points(
-    curves: list[Mapping[int, Mapping[str, float]]], total_steps: int
-) -> list[tuple[float, np.ndarray]]:
-    """Pool the runs' learning-curve points on a common grid: (grid step, per-run mean level return).
+class PooledPoint(NamedTuple):
+    """The k-th learning-curve point of a label's runs, pooled."""
+
+    grid_step: float
+    """The nominal step ``k * total_steps / K`` the point was due at."""
+    scores: np.ndarray
+    """Each run's mean held-out level return at its checkpoint."""
+    steps: np.ndarray
+    """Each run's actual checkpoint step (in ``scores``' order): where the curve draws the point."""
+
+
+def pool_curve_points(curves: list[Mapping[int, Mapping[str, float]]], total_steps: int) -> list[PooledPoint]:
+    """Pool the runs' learning-curve points on a common grid.
 
     A sweep with K curve points asks for checkpoints every total_steps / K steps, but checkpoints are
     taken between rounds, so a run's k-th point lands at or a little after its due step (EPOpt's
     20-episode rounds can push it close to the next one). Each point goes to the nearest grid step
     k * total_steps / K (K the most points any run has); a run with two points at one grid step keeps
-    the nearer (the final checkpoint sits exactly on the last).
+    the nearer (the final checkpoint sits exactly on the last). Each point keeps its actual step, so
+    a curve is drawn where its agents were evaluated, and a table can say how late that was.
     """
     curves = [curve for curve in curves if curve]
     num_points = max((len(curve) for curve in curves), default=0)
     if num_points == 0:
         return []
     grid = [total_steps * (k + 1) / num_points for k in range(num_points)]
-    binned: list[list[float]] = [[] for _ in grid]
+    binned: list[list[tuple[float, int]]] = [[] for _ in grid]
     for curve in curves:
-        nearest: dict[int, tuple[float, float]] = {}
+        nearest: dict[int, tuple[float, float, int]] = {}
         for step, returns in curve.items():
             k = min(range(num_points), key=lambda i: abs(grid[i] - step))
             distance = abs(grid[k] - step)
             if k not in nearest or distance < nearest[k][0]:
-                nearest[k] = (distance, float(np.mean(list(returns.values()))))
-        for k, (_, score) in nearest.items():
-            binned[k].append(score)
-    return [(grid[k], np.array(scores)) for k, scores in enumerate(binned) if scores]
+                nearest[k] = (distance, float(np.mean(list(returns.values()))), step)
+        for k, (_, score, step) in nearest.items():
+            binned[k].append((score, step))
+    return [
+        PooledPoint(grid[k], np.array([s for s, _ in points]), np.array([t for _, t in points]))
+        for k, points in enumerate(binned)
+        if points
+    ]
+
+
+def curve_steps_markdown(rows: Sequence[tuple[str, str, str, PooledPoint]]) -> str:
+    """Where each label's learning-curve points were taken: per (game, split, label) and due step,
+    the agents, their checkpoints' actual steps (mean, range) and the mean held-out return."""
+    lines = [
+        "| game | split | label | due at step | agents | evaluated at step: mean (range) | held-out return |",
+        "| --- | --- | --- | ---: | ---: | --- | ---: |",
+    ]
+    for game, split, label, point in rows:
+        low, high = int(point.steps.min()), int(point.steps.max())
+        lines.append(
+            f"| {_short_game(game)} | {split} | {label} | {point.grid_step:,.0f} | {len(point.steps)} "
+            f"| {point.steps.mean():,.0f} ({low:,}-{high:,}) | {point.scores.mean():,.0f} |"
+        )
+    lines += [
+        "",
+        "Checkpoints are taken between rounds, so a point lands at or after its due step (EPOpt's "
+        "rounds of 20 episodes land it latest); the learning curves draw each point at its agents' "
+        "mean actual step, not at the due step.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def _plot_band(
@@ -199,8 +236,9 @@ def learning_curves(
     many windows as curve points; EPOpt's discarded episodes count: they measure the policy on the
     tasks its curriculum drew, which for RgC are not uniform). Bottom: the held-out-level return of
     the learning-curve checkpoints, the k-th point of every run of a label pooled (see
-    :func:`pool_curve_points`). ``random`` (random play's mean return by game, split and set) adds
-    a dotted line to each panel.
+    :func:`pool_curve_points`) and drawn at the agents' mean actual checkpoint step, which
+    ``<stem>.md`` lists against the due step. ``random`` (random play's mean return by game, split
+    and set) adds a dotted line to each panel.
 
     Returns None when no run has learning-curve points (a sweep run with curve_points = 0).
     """
@@ -211,6 +249,7 @@ def learning_curves(
     order = [label for label in results.labels if any(run.label == label for run in curved)]
     order += sorted({run.label for run in curved} - set(order))
     rng = np.random.default_rng(seed)
+    where: list[tuple[str, str, str, PooledPoint]] = []
     fig = Figure(figsize=(5.0 * len(groups), 7.4))
     axes = fig.subplots(2, len(groups), squeeze=False, sharex="col")
     for column, (game, split) in enumerate(groups):
@@ -222,7 +261,9 @@ def learning_curves(
             style = {"color": f"C{i}", "label": f"{label} (n={len(runs)})"}
             total_steps = max(run.total_steps or max(run.curve) for run in runs)
             pooled = pool_curve_points([run.curve for run in runs], total_steps)
-            _plot_band(held_out_ax, [step for step, _ in pooled], [v for _, v in pooled], style, reps, rng)
+            where += [(game, split, label, point) for point in pooled]
+            steps = [float(point.steps.mean()) for point in pooled]
+            _plot_band(held_out_ax, steps, [point.scores for point in pooled], style, reps, rng)
             played = played_windows(runs, max(len(run.curve) for run in runs))
             if played:
                 _plot_band(played_ax, [step for step, _ in played], [v for _, v in played], style, reps, rng)
@@ -237,7 +278,10 @@ def learning_curves(
         for ax in (played_ax, held_out_ax):
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=8)
-    return save_figure(fig, stem)
+    table = Path(f"{stem}.md")
+    with atomic_open(table, "w") as fh:
+        fh.write(curve_steps_markdown(where))
+    return [*save_figure(fig, stem), table]
 
 
 def read_curriculum(run_dir: str | Path) -> tuple[list[int], list[str], np.ndarray]:

@@ -161,7 +161,8 @@ def split_report(
     total_steps = max(run.total_steps or 0 for run in runs)
     read = read_each(runs, lambda run: _run_files(run, windows))  # one error names every damaged file
     per_run = [windows_of_run for windows_of_run, _, _ in read]
-    tests = dict(pool_curve_points([run.curve for run in runs], total_steps))
+    pooled = pool_curve_points([run.curve for run in runs], total_steps)
+    tests = {point.grid_step: point.scores for point in pooled}
     curve = []
     for k in range(windows):
         step = round(total_steps * (k + 1) / windows)
