@@ -61,7 +61,9 @@ def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: P
     assert [(r["set"], r["label"], float(r["mean_ratio"])) for r in rows] == [
         ("train", "joint", 1.0), ("train", "rgc", 2.0), ("test", "joint", 1.0), ("test", "rgc", 2.0),
     ]  # fmt: skip
-    assert "toy-split-rgc-s1" in (out / "figure2.md").read_text(encoding="utf-8")
+    table = (out / "figure2.md").read_text(encoding="utf-8")
+    assert "toy-split-rgc-s1" in table
+    assert "- How the intervals are made:" in table and "re-normalises by their per-level means" in table
 
     main_figure2([str(sweep), "--reps", "50"])  # the console entry point, default --out-dir
     assert (sweep / "figures" / "figure2.pdf").stat().st_size > 0

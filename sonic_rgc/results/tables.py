@@ -75,6 +75,20 @@ def missing_markdown(missing: Sequence[MissingRun]) -> str:
     return text
 
 
+STATISTICS_NOTE = (
+    "How the intervals are made: an agent's score is its mean return over the set's levels and "
+    "episodes; mean / Joint is the ratio of the label's mean agent score to Joint's, its 95% CI a "
+    "percentile bootstrap that resamples whole agents of the label and of Joint independently "
+    "(rliable). The IQM is rliable's interquartile mean of per-level Joint-normalised scores, with "
+    "the same bootstrap: each replicate also resamples Joint's agents and re-normalises by their "
+    "per-level means, so it carries the normaliser's uncertainty and is wider than a bootstrap with "
+    "Joint's means held fixed. Every agent and random play are evaluated with one evaluation seed "
+    "(common random numbers), so the intervals are conditional on that draw of evaluation episodes "
+    "(docs/sweeps.md)."
+)
+"""The standing note under every Figure 2 table: which bootstrap each interval uses."""
+
+
 def write_markdown(
     rows: Sequence[Estimate],
     path: str | Path,
@@ -82,14 +96,13 @@ def write_markdown(
     notes: Sequence[str] = (),
     sections: Sequence[tuple[str, str]] = (),
 ) -> Path:
-    """Write the Markdown table, then the (title, Markdown) ``sections``, the missing runs and the
-    notes (if any), to ``path`` atomically."""
+    """Write the Markdown table, then the (title, Markdown) ``sections``, the missing runs, the
+    notes (if any) and :data:`STATISTICS_NOTE`, to ``path`` atomically."""
     text = markdown(rows)
     for title, body in sections:
         text += f"\n{title}:\n\n{body}"
     if missing:
         text += f"\nRuns with missing results ({len(missing)}):\n\n{missing_markdown(missing)}"
-    if notes:
-        text += "\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes)
+    text += "\nNotes:\n\n" + "".join(f"- {n}\n" for n in (*notes, STATISTICS_NOTE))
     atomic_write_text(path, text)
     return Path(path)
