@@ -104,7 +104,7 @@ class RainbowAgent:
         for net in (self.online, self.target):
             net.to(self.device, memory_format=memory_format)
         self.target.requires_grad_(False)
-        # fused Adam: one kernel per parameter step instead of a loop of small ones (see rainbow/bench.py).
+        # fused Adam: one kernel per parameter step instead of a loop of small ones.
         self.optimizer = torch.optim.Adam(
             self.online.parameters(), lr=config.learning_rate, eps=config.adam_eps, fused=True
         )

@@ -126,8 +126,8 @@ class RainbowConfig:
 
     # --- performance ---------------------------------------------------------------------------
     channels_last: bool = True
-    """Run the convolutions in channels-last memory format (on by default: 1.14-1.20x faster learn
-    steps on this project's CPUs at equal learning, measured in docs/architecture.md, "Speed")."""
+    """Run the convolutions in channels-last memory format (on by default: faster learn steps on this
+    project's CPUs at equal learning, measured in docs/architecture.md, "Speed")."""
     amp_bf16: bool = False
     """bfloat16 autocast for the forward passes on CPU and CUDA; the loss stays in fp32. Off by
     default: it pays only where the hardware multiplies bf16 natively (AMX, AVX512-BF16, tensor
@@ -246,7 +246,7 @@ steps at batch 32 (4 replayed samples per agent step, against ``cpu-short``'s 16
 8k steps (1,000 updates, as ``cpu-short``'s 2k) and 5k random warm-up transitions. Why: the
 environments give agent steps far faster than the learner makes updates, so at about the same
 compute a lower ratio sees five times the data. Measured in docs/results/learning.md (5 seeds per
-split, 10-12 minutes of training per run on two cores): a little better than 20k steps at
+split, with the cost per run): a little better than 20k steps at
 ``cpu-short``'s ratio, as good as 50k at a ratio of 8, and in half the runs a policy that collapses
 for a while (a checkpoint that stops moving)."""
 

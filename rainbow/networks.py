@@ -21,9 +21,8 @@ def weight_first_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     """``x @ weight.T`` for x [B, in], computed as ``(weight @ x.T).T`` (a transposed view, [B, out]).
 
     The same product with the weight as the left operand: at the learn step's shapes (a batch of 32
-    against a 512 x 3136 weight, two threads) the product runs in 0.8-0.9 ms against 1.9-2.7 ms for
-    ``F.linear``, whose small-batch product barely uses the second thread, and the noisy layer's
-    forward and backward in 8.9 ms against 11.3 (docs/architecture.md, "Speed").
+    against a 512 x 3136 weight) it uses a second thread where ``F.linear``'s small-batch product
+    barely does, and runs about twice as fast (measured in docs/architecture.md, "Speed").
     """
     return torch.mm(weight, x.t()).t()
 

@@ -364,12 +364,17 @@ class Evaluation:
     levels: list[LevelResult]
 
 
+EVAL_SEED = 1_000_003
+"""The evaluation seed every agent and random play share (common random numbers, docs/sweeps.md):
+the same sticky-action draws and level starts for all, so differences come from the agents."""
+
+
 def evaluate(
     source: Path,
     *,
     levels: str | Sequence[str] = "test",
     episodes_per_level: int = 10,
-    seed: int = 1_000_003,
+    seed: int = EVAL_SEED,
     num_envs: int = 2,
     device: str = "auto",
     backend: str | None = None,

@@ -3,7 +3,8 @@
 A run directory is the contract between the trainer (which writes it), evaluation (which reads its
 checkpoints and writes ``eval/``), sweeps (which decide from it what is left to do) and the results
 code (which reads the evaluations, on machines that may have no torch). So its layout lives here,
-below all of them: this module imports only the standard library and :mod:`sonic_rgc.fsutil`, and
+below all of them: this module imports only the standard library, :mod:`sonic_rgc.errors` and
+:mod:`sonic_rgc.fsutil`, and
 every writer and reader builds its paths from :class:`RunDir` and :class:`EvalDir` instead of
 spelling file names. Creating, claiming and replacing a run directory is
 :mod:`sonic_rgc.train.rundir`'s job.

@@ -10,7 +10,7 @@ from typing import Annotated
 import tyro
 
 from sonic_rgc.cli import guarded
-from sonic_rgc.evaluate import Evaluation, evaluate
+from sonic_rgc.evaluate import EVAL_SEED, Evaluation, evaluate
 
 
 @dataclass
@@ -23,7 +23,7 @@ class EvaluateArgs:
     """train, test or all (of the run's split), or explicit GAME/STATE level names."""
     episodes: int = 10
     """Episodes per level."""
-    seed: int = 1_000_003
+    seed: int = EVAL_SEED
     """Seed of the evaluation's environments (sticky actions)."""
     num_envs: int = 2
     """Parallel workers."""

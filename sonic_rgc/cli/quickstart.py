@@ -15,7 +15,7 @@ import tyro
 from rainbow.config import get_preset
 from sonic_rgc.cli import guarded
 from sonic_rgc.envs import EnvOptions
-from sonic_rgc.evaluate import Evaluation, LevelResult, evaluate
+from sonic_rgc.evaluate import EVAL_SEED, Evaluation, LevelResult, evaluate
 from sonic_rgc.train.config import TrainConfig
 from sonic_rgc.train.trainer import train
 
@@ -45,7 +45,7 @@ class QuickstartArgs:
     """The level split."""
     seed: int = 0
     """Run seed."""
-    eval_seed: int = 1_000_003
+    eval_seed: int = EVAL_SEED
     """Seed of the evaluation's environments, the same for the agent and for random play."""
 
 

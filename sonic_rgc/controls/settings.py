@@ -179,8 +179,8 @@ budget of the track; the paper's winners are trained instead, and the figures la
 
 TRAIN_STEPS: dict[str, int] = {"pendulum": 40_000, "cartpole": 40_000, "ball": 20_000}
 """Training budget per agent, in agent steps (one DDPG update per step once learning starts). Why:
-at about 250 steps/s per core (an update per step dominates) an agent costs about 160 s, and 15
-agents x 4 methods x 3 tasks fit the track's 4 hours on 2 cores. On the pendulum, a Joint agent's
+15 agents x 4 methods x 3 tasks at these budgets fit about the track's 4 hours on 2 cores (the
+measured cost per agent is in docs/results/controls/README.md). On the pendulum, a Joint agent's
 success over the 12 test masses rose from 0 at 5k steps to 0.58-0.75 at 35k-40k (one seed, seed 0).
 The ball, under its ``DDPG_CHANGES``, learns within 20k: a Joint probe (seed 0) reached a mean final
 distance of 0.12 m at 7.6k steps and 0.06-0.07 m at 19k-23k."""
