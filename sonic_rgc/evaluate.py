@@ -29,6 +29,7 @@ import numpy as np
 
 from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import EnvFactory
+from sonic_rgc.envs.synthetic.env import COMPLETION_RETURN
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, LevelError, check_choice, check_positive_int
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
@@ -41,8 +42,6 @@ LEVEL_SETS = ("train", "test", "all")
 EVAL_POLICIES = (*POLICIES, "random")
 """The agent's policies (see POLICIES) and ``random``: uniformly random actions under the run's own
 preprocessing and episode rules, the baseline a trained agent must beat (seeded by the evaluation seed)."""
-COMPLETION_RETURN = 8999.0
-"""A contest return this high means the level was finished: progress to the end is worth 9,000."""
 
 
 def completed(level: Level, game_return: float) -> bool:

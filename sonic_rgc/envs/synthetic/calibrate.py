@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from sonic_rgc.envs.synthetic import physics
 from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, FRAME_SKIP, RIGHT, B
 from sonic_rgc.envs.synthetic.difficulty import DIFFICULTIES
-from sonic_rgc.envs.synthetic.env import ContestReward, load_level
+from sonic_rgc.envs.synthetic.env import COMPLETION_RETURN, ContestReward, load_level
 from sonic_rgc.envs.synthetic.layout import Layout
 from sonic_rgc.envs.synthetic.levels import GAMES, canonical_game, game_states, resolve_level
 from sonic_rgc.envs.synthetic.solver import MAX_AGENT_STEPS, solve
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
         chosen = [rows[(canonical_game(g), s)] for g, s in members]
         means = [sum(r[c] for r in chosen) / len(chosen) for c in columns]
         print(f"| mean | {path} ({len(chosen)}) | " + " | ".join(f"{v:.0f}" for v in means) + " |")
-    beaten = [f"{g}:{s}" for (g, s), row in rows.items() if row["right"] >= 9000]
+    beaten = [f"{g}:{s}" for (g, s), row in rows.items() if row["right"] >= COMPLETION_RETURN]
     print(f"\nlevels beaten by holding RIGHT: {len(beaten)} {beaten if beaten else ''}")
 
 

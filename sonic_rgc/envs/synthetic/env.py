@@ -34,6 +34,9 @@ _DOWN, _LEFT, _RIGHT = 5, 6, 7
 PROGRESS_REWARD = 9000.0
 TIME_BONUS_REWARD = 1000.0
 TIME_BONUS_FRAMES = 18000
+#: A contest return this high means the level was finished (progress to the end is worth
+#: ``PROGRESS_REWARD``; one point below it absorbs float rounding of the summed rewards).
+COMPLETION_RETURN = PROGRESS_REWARD - 1.0
 
 
 @dataclass(frozen=True)
