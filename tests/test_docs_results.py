@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from sonic_rgc.cli.figures import Figure2Args, run_figure2
 from sonic_rgc.controls.claims import agent_counts, claims_markdown, task_claims
 from sonic_rgc.controls.figures import FIGURES, load_scores
 from sonic_rgc.controls.settings import TASKS
@@ -47,3 +48,12 @@ def test_the_controls_claims_tables_are_drawn_from_the_store_and_quoted_whole(ta
     assert drawn == claims_markdown(task_claims(scores), agent_counts(scores))
     page = (CONTROLS / "README.md").read_text()
     assert drawn.rstrip("\n") in page  # the README shows the drawn table, every row, unedited
+
+
+def test_the_committed_figure2_tables_redraw_byte_identical(tmp_path: Path) -> None:
+    """A fresh clone redraws figure2-v2's tables from the store alone, byte for byte."""
+    random_dir = REPO / "docs" / "results" / "learning" / "random"
+    run_figure2(Figure2Args(sweep_dir=STORE, random_dir=random_dir, out_dir=tmp_path))
+    tables = ("figure2.md", "figure2.csv", "per_level.md", "per_level.csv", "claims.md", "learning_curves.md")
+    for name in tables:
+        assert (tmp_path / name).read_bytes() == (STORE / "figures" / name).read_bytes(), name
