@@ -9,6 +9,7 @@ import pytest
 from sonic_rgc.cli.figures import Figure2Args, run_figure2
 from sonic_rgc.controls.claims import agent_counts, claims_markdown, task_claims
 from sonic_rgc.controls.figures import FIGURES, load_scores
+from sonic_rgc.controls.report import draw_report
 from sonic_rgc.controls.settings import TASKS
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.power import power_rows
@@ -39,6 +40,13 @@ def test_learning_md_quotes_the_drawn_held_out_rows() -> None:
     section = page[page.index("## 6. Power") : page.index("## The targets")]
     quoted = [row for row in table_rows(section) if row.count("|") > 5]
     assert quoted == [row for row in drawn if "| test |" in row]
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_the_controls_tables_redraw_byte_identical(task: str, tmp_path: Path) -> None:
+    for path in draw_report(CONTROLS, task, tmp_path):
+        if path.suffix in (".md", ".csv"):
+            assert path.read_bytes() == (CONTROLS / path.name).read_bytes(), path.name
 
 
 @pytest.mark.parametrize("task", TASKS)
