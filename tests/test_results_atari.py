@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
@@ -114,3 +115,29 @@ def test_baselines_play_whole_games_under_the_protocol():
     assert play_baseline(freeway, "random", episodes=1, seed=0) == [0.0]
     assert set(PUBLISHED) == {"RoadRunner", "Freeway", "KungFuMaster"}
     assert np.isclose(PUBLISHED["KungFuMaster"].der, 14_346.1)
+
+
+def test_first_actions_writes_each_untrained_agents_action_shares(tmp_path):
+    """The probe behind the Freeway finding: the untrained der agent's share of each action, per game
+    and agent seed, on the real ROMs; shares sum to 1 and the command says which action dominated."""
+    cli = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "atari100k.py"), "first-actions", str(tmp_path),
+         "--agents", "2", "--steps", "40"],
+        capture_output=True, text=True, cwd=REPO, timeout=300,
+    )  # fmt: skip
+    assert cli.returncode == 0, cli.stderr
+    with open(tmp_path / "first_actions.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    games = {row["game"] for row in rows}
+    assert games == set(PUBLISHED)
+    for game in games:
+        for seed in ("0", "1"):
+            shares = [float(r["share"]) for r in rows if r["game"] == game and r["agent_seed"] == seed]
+            assert np.isclose(sum(shares), 1.0, atol=1e-3)
+    assert "Freeway        agent seed 0: action" in cli.stdout
+    bad = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "atari100k.py"), "first-actions", str(tmp_path),
+         "--agents", "0"],
+        capture_output=True, text=True, cwd=REPO, timeout=120,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
