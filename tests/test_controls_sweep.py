@@ -158,7 +158,8 @@ def test_ray_launcher_trains_on_a_local_cluster(tmp_path: Path) -> None:
     paths = run_sweep(config, log=lines.append)
     assert any("1/1 cartpole/joint/seed00 done" in line for line in lines), lines
     assert (store / "runs" / "cartpole" / "joint" / "seed00" / "evaluation.csv").is_file()
-    assert [p.name for p in paths] == ["figure4.png", "figure4.pdf", "figure4.csv", "figure4.md"]
+    drawn = ["figure4.png", "figure4.pdf", "figure4.csv", "figure4.md", "figure4-claims.md"]
+    assert [p.name for p in paths] == drawn
 
 
 @pytest.mark.parametrize(
