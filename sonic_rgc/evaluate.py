@@ -29,11 +29,10 @@ import numpy as np
 
 from rainbow.agent import RainbowAgent
 from sonic_rgc.envs import EnvFactory
-from sonic_rgc.envs.synthetic.env import COMPLETION_RETURN
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, LevelError, check_choice, check_positive_int
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, ensure_dir
-from sonic_rgc.levels import Level, Split, is_ale_game, load_split
+from sonic_rgc.levels import Level, Split, completed, load_split
 from sonic_rgc.rundir import EvalDir, RunDir, named_levels
 from sonic_rgc.train.checkpoint import load_checkpoint
 from sonic_rgc.train.config import POLICIES, TrainConfig, observation_shape, run_action_count
@@ -42,12 +41,6 @@ LEVEL_SETS = ("train", "test", "all")
 EVAL_POLICIES = (*POLICIES, "random")
 """The agent's policies (see POLICIES) and ``random``: uniformly random actions under the run's own
 preprocessing and episode rules, the baseline a trained agent must beat (seeded by the evaluation seed)."""
-
-
-def completed(level: Level, game_return: float) -> bool:
-    """Whether an episode's return says the level was finished (Sonic's acts; an Atari game has no
-    end to reach, so its episodes never count as completed)."""
-    return not is_ale_game(level.game) and game_return >= COMPLETION_RETURN
 
 
 @dataclass(frozen=True)

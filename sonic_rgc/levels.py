@@ -4,7 +4,12 @@ A :class:`Level` is a plain value. Game names are accepted as the contest's CSV 
 (``SonicTheHedgehog-Genesis``) or as stable-retro 1.0.1 does (``SonicTheHedgehog-Genesis-v0``) and
 are normalised to the installed stable-retro's name. Split files are CSVs in ``splits/``
 (``game,state,set`` with ``set`` in ``train``/``test``); loading validates every row against the
-installed integrations, so a typo fails at start-up with a message, not hours into a run.
+installed integrations, so a typo fails at start-up with a message, not hours into a run. This
+module is the one split codec: :func:`split_csv_text` writes what :func:`load_split` reads, and
+:func:`read_split_rows` reads a stored run's ``split.csv`` without the integrations (the results
+package draws from stores on machines without ROMs; stable-retro is imported only to validate).
+
+A level counts as *completed* when its contest return reaches :data:`COMPLETION_RETURN`.
 
 Atari games (the ``ale`` backend) are levels too: the game is gymnasium's ALE id
 (``ALE/Freeway-v5``; ``ALE/Freeway`` gets the ``-v5``) and the state is its *flavour* (Machado et al.
@@ -21,19 +26,30 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import stable_retro.data as retro_data
+from typing import TYPE_CHECKING, NamedTuple
 
 from sonic_rgc.errors import LevelError
+
+if TYPE_CHECKING:
+    from stable_retro.data import Integrations
 
 SPLITS_DIR = Path(__file__).resolve().parent.parent / "splits"
 """The repository's ``splits/`` folder, where bare split names are looked up."""
 
-INTEGRATIONS = retro_data.Integrations.CUSTOM
-"""Where games are looked up: stable-retro's bundled integrations plus any added custom paths."""
-
 _VERSION_SUFFIX = re.compile(r"-v\d+$")
-_SPLIT_SETS = ("train", "test")
+SPLIT_COLUMNS = ("game", "state", "set")
+"""The header of a split file (and of a run's ``split.csv``)."""
+SPLIT_SETS = ("train", "test")
+"""The values of a split file's ``set`` column."""
+LEVEL_LIST_COLUMNS = ("game", "state")
+"""The header of a plain level list (the contest's ``contest-train.csv``)."""
+
+ACT_PROGRESS_REWARD = 9000.0
+"""The contest's reward for the progress across a whole act (``script.lua`` of the Sonic
+integrations; up to 1,000 more is the time bonus)."""
+COMPLETION_RETURN = ACT_PROGRESS_REWARD - 1.0
+"""A contest return this high means the act was finished (one point below the act's progress reward
+absorbs float rounding of the summed rewards)."""
 
 ALE_PREFIX = "ALE/"
 """Game names of this form are Atari games of ale-py (gymnasium ids ``ALE/<Game>-v5``)."""
@@ -49,12 +65,33 @@ def is_ale_game(game: str) -> bool:
     return game.strip().startswith(ALE_PREFIX)
 
 
+def bare_game(game: str) -> str:
+    """``game`` without its ``-vN`` version suffix: the contest's spelling, and the key under which
+    stored results match levels whatever stable-retro version wrote them."""
+    return _VERSION_SUFFIX.sub("", game.strip())
+
+
+def integrations() -> Integrations:
+    """Where games are looked up: stable-retro's bundled integrations plus any added custom paths."""
+    import stable_retro.data as retro_data
+
+    return retro_data.Integrations.CUSTOM
+
+
+def completed(level: Level, game_return: float) -> bool:
+    """Whether an episode of ``level`` with this game return finished the act (an Atari game has no
+    end to reach, so its episodes never count as completed)."""
+    return not is_ale_game(level.game) and game_return >= COMPLETION_RETURN
+
+
 def add_integration_path(path: str | os.PathLike[str]) -> None:
     """Make the custom integrations in folder ``path`` (one sub-folder per game) known to this process.
 
     Idempotent. Subprocess workers must call it again themselves (stable-retro keeps the list per
     process).
     """
+    import stable_retro.data as retro_data
+
     folder = str(Path(path).resolve())
     retro_data.Integrations._init()
     if folder not in retro_data.Integrations.CUSTOM_PATHS:
@@ -63,7 +100,9 @@ def add_integration_path(path: str | os.PathLike[str]) -> None:
 
 def _integration_dir(game: str) -> str | None:
     """The folder of ``game``'s integration, or None when no integration of that name is installed."""
-    data_file = retro_data.get_file_path(game, "data.json", INTEGRATIONS)
+    import stable_retro.data as retro_data
+
+    data_file = retro_data.get_file_path(game, "data.json", integrations())
     return os.path.dirname(data_file) if data_file else None
 
 
@@ -83,8 +122,10 @@ def normalise_game(game: str) -> str:
 
 def list_games() -> list[str]:
     """Every game with an installed integration (with or without its ROM)."""
+    import stable_retro.data as retro_data
+
     games = set()
-    for folder in INTEGRATIONS.paths:
+    for folder in integrations().paths:
         root = os.path.join(retro_data.path(), folder)
         if os.path.isdir(root):
             games.update(name for name in os.listdir(root) if _integration_dir(name) is not None)
@@ -93,7 +134,9 @@ def list_games() -> list[str]:
 
 def list_states(game: str) -> list[str]:
     """The save states (levels) the installed integration of ``game`` has, sorted."""
-    return sorted(set(retro_data.list_states(normalise_game(game), INTEGRATIONS)))
+    import stable_retro.data as retro_data
+
+    return sorted(set(retro_data.list_states(normalise_game(game), integrations())))
 
 
 @dataclass(frozen=True, order=True)
@@ -244,7 +287,7 @@ class Split:
 
 def list_splits() -> list[str]:
     """Names of the split files (``game,state,set``) in the repository's ``splits/`` folder."""
-    return sorted(path.stem for path in SPLITS_DIR.glob("*.csv") if "set" in _read_header(path))
+    return sorted(path.stem for path in SPLITS_DIR.glob("*.csv") if "set" in read_split_header(path))
 
 
 def list_level_files() -> list[str]:
@@ -273,8 +316,9 @@ def _csv_lines(path: Path) -> list[tuple[int, list[str]]]:
     return [(n, [cell.strip() for cell in row]) for n, row in lines if row and not row[0].startswith("#")]
 
 
-def _read_header(path: Path) -> list[str]:
-    content = _csv_lines(path)
+def read_split_header(name_or_path: str | os.PathLike[str]) -> list[str]:
+    """The header of a split file or level list (a name in ``splits/`` or a path; [] when empty)."""
+    content = _csv_lines(_resolve(name_or_path))
     return content[0][1] if content else []
 
 
@@ -295,14 +339,26 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
     return path
 
 
-def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, Level, str]]:
-    """Rows of ``path`` as (line number, level, set); validates format, levels and duplicates."""
-    rows: list[tuple[int, Level, str]] = []
-    seen: dict[Level, tuple[int, str]] = {}
+class SplitRow(NamedTuple):
+    """One level row of a split file or level list, as written (not yet checked against stable-retro)."""
+
+    line: int
+    """The row's line number in its file (1 is the header)."""
+    game: str
+    state: str
+    set: str
+    """``train`` or ``test`` (``train`` for every row of a plain level list)."""
+
+
+def read_split_rows(path: Path, columns: tuple[str, ...] = SPLIT_COLUMNS) -> list[SplitRow]:
+    """The rows of a split file (or, with ``LEVEL_LIST_COLUMNS``, a level list), checked for format
+    only: the header, the number of non-empty cells, the set. LevelError naming the file and line
+    otherwise. Needs no integration installed, so stored runs' splits read anywhere."""
     content = _csv_lines(path)
     if not content or tuple(content[0][1]) != columns:
         line, got = (content[0][0], ",".join(content[0][1])) if content else (1, "an empty file")
         raise LevelError(f"{path}:{line}: expected the header {','.join(columns)}, got {got}")
+    rows: list[SplitRow] = []
     for number, cells in content[1:]:
         where = f"{path}:{number}"
         if len(cells) != len(columns) or not all(cells):
@@ -310,28 +366,46 @@ def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, Level, s
                 f"{where}: malformed line {','.join(cells)!r}: expected {len(columns)} non-empty values "
                 f"({','.join(columns)})"
             )
-        level = Level(cells[0], cells[1])
-        which = cells[2] if len(columns) == 3 else "train"
-        if which not in _SPLIT_SETS:
-            raise LevelError(f"{where}: set must be one of {', '.join(_SPLIT_SETS)}, got {which!r}")
+        which = cells[2] if len(columns) == len(SPLIT_COLUMNS) else SPLIT_SETS[0]
+        if which not in SPLIT_SETS:
+            raise LevelError(f"{where}: set must be one of {', '.join(SPLIT_SETS)}, got {which!r}")
+        rows.append(SplitRow(number, cells[0], cells[1], which))
+    return rows
+
+
+def _read_levels(path: Path, columns: tuple[str, ...]) -> list[tuple[Level, str]]:
+    """(level, set) of every row of ``path``, validated against the integrations, without duplicates."""
+    levels: list[tuple[Level, str]] = []
+    seen: dict[Level, tuple[int, str]] = {}
+    for row in read_split_rows(path, columns):
+        where = f"{path}:{row.line}"
+        level = Level(row.game, row.state)
         try:
             validate_level(level)
         except LevelError as error:
             raise LevelError(f"{where}: {error}") from None
         if level in seen:
             first_line, first_set = seen[level]
-            if first_set == which:
+            if first_set == row.set:
                 raise LevelError(f"{where}: {level} is listed twice (first on line {first_line})")
-            raise LevelError(f"{where}: {level} is in both {first_set} (line {first_line}) and {which}")
-        seen[level] = (number, which)
-        rows.append((number, level, which))
-    return rows
+            raise LevelError(f"{where}: {level} is in both {first_set} (line {first_line}) and {row.set}")
+        seen[level] = (row.line, row.set)
+        levels.append((level, row.set))
+    return levels
+
+
+def split_csv_text(split: Split) -> str:
+    """``split`` as a split file: the header, then one ``game,state,set`` line per level (training
+    levels first), as a run's ``split.csv`` holds it and :func:`load_split` reads it back."""
+    rows = [(lvl, "train") for lvl in split.train] + [(lvl, "test") for lvl in split.test]
+    lines = [",".join(SPLIT_COLUMNS), *(f"{lvl.game},{lvl.state},{which}" for lvl, which in rows)]
+    return "\n".join(lines) + "\n"
 
 
 def load_split(name_or_path: str | os.PathLike[str]) -> Split:
     """Load and validate a split: a bare name (``sonic1-split1``) from ``splits/``, or a CSV path."""
     path = _resolve(name_or_path)
-    header = _read_header(path)
+    header = read_split_header(path)
     if not header:
         raise LevelError(
             f"{path} is empty (no header, no levels); a split file starts with the header "
@@ -349,9 +423,9 @@ def load_split(name_or_path: str | os.PathLike[str]) -> Split:
             f"with set in train/test (load_levels reads plain level lists); "
             f"splits: {', '.join(list_splits())}"
         )
-    rows = _read_rows(path, ("game", "state", "set"))
-    train = tuple(level for _, level, which in rows if which == "train")
-    test = tuple(level for _, level, which in rows if which == "test")
+    rows = _read_levels(path, SPLIT_COLUMNS)
+    train = tuple(level for level, which in rows if which == "train")
+    test = tuple(level for level, which in rows if which == "test")
     if not train:
         raise LevelError(f"{path}: the split has no training levels (no row with set=train)")
     return Split(name=path.stem, train=train, test=test)
@@ -360,4 +434,4 @@ def load_split(name_or_path: str | os.PathLike[str]) -> Split:
 def load_levels(name_or_path: str | os.PathLike[str]) -> tuple[Level, ...]:
     """Load and validate a plain level list (``game,state``), e.g. the contest's ``contest-train``."""
     path = _resolve(name_or_path)
-    return tuple(level for _, level, _ in _read_rows(path, ("game", "state")))
+    return tuple(level for level, _ in _read_levels(path, LEVEL_LIST_COLUMNS))

@@ -3,10 +3,10 @@
 A run directory is the contract between the trainer (which writes it), evaluation (which reads its
 checkpoints and writes ``eval/``), sweeps (which decide from it what is left to do) and the results
 code (which reads the evaluations, on machines that may have no torch). So its layout lives here,
-below all of them: this module imports only the standard library, :mod:`sonic_rgc.errors` and
-:mod:`sonic_rgc.fsutil`, and
-every writer and reader builds its paths from :class:`RunDir` and :class:`EvalDir` instead of
-spelling file names. Creating, claiming and replacing a run directory is
+below all of them: this module imports only the standard library, :mod:`sonic_rgc.errors`,
+:mod:`sonic_rgc.fsutil` and the split codec of :mod:`sonic_rgc.levels` (which loads stable-retro
+only to validate levels), and every writer and reader builds its paths from :class:`RunDir` and
+:class:`EvalDir` instead of spelling file names. Creating, claiming and replacing a run directory is
 :mod:`sonic_rgc.train.rundir`'s job.
 
 Layout::
@@ -38,7 +38,6 @@ files it shares with a run directory and adds its own::
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import re
@@ -47,8 +46,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sonic_rgc.errors import CheckpointError
+from sonic_rgc.errors import CheckpointError, LevelError
 from sonic_rgc.fsutil import LOCK_FILE, DirLock, is_partial_write, os_reason, partial_writes
+from sonic_rgc.levels import read_split_rows
 
 CONFIG = "config.json"
 SPLIT = "split.csv"
@@ -263,9 +263,8 @@ class RunDir(_RecordFiles):
         """The FINAL_LEVEL_SETS the run's split has levels in (all of them until ``split.csv`` is
         written). Reads only the ``set`` column: the split was validated when the run started."""
         try:
-            with self.split.open(newline="", encoding="utf-8") as handle:
-                present = {row.get("set") for row in csv.DictReader(handle)}
-        except (OSError, UnicodeDecodeError, csv.Error):
+            present = {row.set for row in read_split_rows(self.split)}
+        except LevelError:
             return FINAL_LEVEL_SETS
         return tuple(name for name in FINAL_LEVEL_SETS if name in present) or FINAL_LEVEL_SETS
 

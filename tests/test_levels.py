@@ -3,12 +3,28 @@
 from __future__ import annotations
 
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from sonic_rgc.errors import LevelError
-from sonic_rgc.levels import Level, list_splits, list_states, load_levels, load_split, validate_level
+from sonic_rgc.levels import (
+    ACT_PROGRESS_REWARD,
+    COMPLETION_RETURN,
+    SPLIT_COLUMNS,
+    Level,
+    bare_game,
+    completed,
+    list_splits,
+    list_states,
+    load_levels,
+    load_split,
+    read_split_rows,
+    split_csv_text,
+    validate_level,
+)
 
 SONIC1 = "SonicTheHedgehog-Genesis-v0"
 SONIC2 = "SonicTheHedgehog2-Genesis-v0"
@@ -157,3 +173,43 @@ def test_files_that_are_no_split_say_what_they_are(tmp_path: Path) -> None:
         with pytest.raises(LevelError, match=message):
             load_split(path)
     assert [str(level) for level in load_split(bom).train] == [f"{SONIC1}/GreenHillZone.Act1"]
+
+
+def test_a_split_written_by_the_codec_reads_back_as_the_same_split(tmp_path: Path) -> None:
+    split = load_split("sonic1-split1")
+    path = tmp_path / "sonic1-split1.csv"
+    path.write_text(split_csv_text(split))
+    assert load_split(path) == split
+    text = split_csv_text(split).splitlines()
+    assert text[0] == ",".join(SPLIT_COLUMNS) and text[1].endswith(",train") and text[-1].endswith(",test")
+    assert len(text) == 1 + len(split.train) + len(split.test)
+
+
+def test_split_rows_are_read_for_format_without_loading_stable_retro(tmp_path: Path) -> None:
+    path = tmp_path / "stored.csv"
+    path.write_text("game,state,set\nNoSuchGame-v0,Nowhere,train\nNoSuchGame-v0,Elsewhere,test\n")
+    code = (
+        "import sys; from pathlib import Path; from sonic_rgc.levels import read_split_rows; "
+        f"rows = read_split_rows(Path({str(path)!r})); "
+        "got = [(r.line, r.state, r.set) for r in rows]; "
+        "assert got == [(2, 'Nowhere', 'train'), (3, 'Elsewhere', 'test')], got; "
+        "assert 'stable_retro' not in sys.modules, 'stable_retro was imported'"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    path.write_text("game,state,set\nNoSuchGame-v0,Nowhere,holdout\n")
+    with pytest.raises(LevelError, match=r"stored\.csv:2: set must be one of train, test, got 'holdout'"):
+        read_split_rows(path)
+
+
+def test_an_act_counts_as_completed_from_the_one_threshold_and_an_atari_game_never() -> None:
+    sonic = Level(SONIC1, "GreenHillZone.Act1")
+    assert COMPLETION_RETURN == ACT_PROGRESS_REWARD - 1
+    assert completed(sonic, COMPLETION_RETURN) and not completed(sonic, COMPLETION_RETURN - 0.5)
+    assert not completed(Level("ALE/Freeway-v5", "default"), 1e9)
+
+
+def test_bare_game_drops_only_the_version_suffix() -> None:
+    assert bare_game(SONIC1) == "SonicTheHedgehog-Genesis"
+    assert bare_game("ALE/Freeway-v5") == "ALE/Freeway"
+    assert bare_game("SonicTheHedgehog-Genesis") == "SonicTheHedgehog-Genesis"

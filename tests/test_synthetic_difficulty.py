@@ -9,7 +9,7 @@ from sonic_rgc.envs.synthetic import load_level
 from sonic_rgc.envs.synthetic.calibrate import play
 from sonic_rgc.envs.synthetic.difficulty import SHORT_LENGTH_FRACTION, difficulty_knobs
 from sonic_rgc.envs.synthetic.generator import GOAL_RUNUP_PX
-from sonic_rgc.envs.synthetic.levels import GAMES, game_states, resolve_level
+from sonic_rgc.envs.synthetic.level_spec import GAMES, game_states, resolve_level
 from sonic_rgc.envs.synthetic.solver import solve
 from sonic_rgc.errors import ConfigError
 from sonic_rgc.levels import Level
@@ -21,7 +21,7 @@ ALL_LEVELS = [(g, s) for g in GAMES for s in game_states(g)]
 def test_a_short_act_is_the_opening_of_its_full_act(game: str, state: str) -> None:
     full = load_level(game, state, "full").layout
     short = load_level(game, state, "short").layout
-    knobs = resolve_level(game, state).spec.knobs
+    knobs = resolve_level(game, state).zone_spec.knobs
     assert short.goal_x - short.start_x >= SHORT_LENGTH_FRACTION * knobs.length_px
     assert short.goal_x < 0.5 * full.goal_x
     opening = short.goal_x - GOAL_RUNUP_PX  # the short act's last obstacle ends here
@@ -41,7 +41,7 @@ def test_the_solver_completes_every_short_sonic1_act(state: str) -> None:
 
 
 def test_full_is_the_zone_itself_and_unknown_names_are_refused() -> None:
-    knobs = resolve_level(GAMES[0], "GreenHillZone.Act1").spec.knobs
+    knobs = resolve_level(GAMES[0], "GreenHillZone.Act1").zone_spec.knobs
     assert difficulty_knobs(knobs, "full") is knobs
     with pytest.raises(ConfigError, match="difficulty must be one of full, short"):
         difficulty_knobs(knobs, "easy")

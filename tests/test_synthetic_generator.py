@@ -8,7 +8,7 @@ import pytest
 
 from sonic_rgc.envs.synthetic.generator import generate_layout
 from sonic_rgc.envs.synthetic.layout import PIT, Layout
-from sonic_rgc.envs.synthetic.levels import GAMES, game_states, level_seed, resolve_level
+from sonic_rgc.envs.synthetic.level_spec import GAMES, game_states, level_seed, resolve_level
 from sonic_rgc.envs.synthetic.zones import (
     MAX_PIT_WIDTH_PX,
     MAX_WALL_HEIGHT_PX,
@@ -27,7 +27,7 @@ def test_level_seed_is_a_stable_hash_of_the_name() -> None:
 
 
 def test_every_state_has_a_zone_and_every_zone_its_own_theme() -> None:
-    zones = {resolve_level(g, s).spec.zone for g, s in ALL_LEVELS}
+    zones = {resolve_level(g, s).zone_spec.zone for g, s in ALL_LEVELS}
     assert zones == {zone for _, zone in ZONES}
     themes = [spec.theme for spec in ZONES.values()]
     assert len(set(themes)) == len(themes) == 15
@@ -35,15 +35,15 @@ def test_every_state_has_a_zone_and_every_zone_its_own_theme() -> None:
 
 def test_same_name_same_layout() -> None:
     name = resolve_level(GAMES[1], "OilOceanZone.Act2")
-    a = generate_layout(name.spec.knobs, name.seed)
-    b = generate_layout(name.spec.knobs, name.seed)
+    a = generate_layout(name.zone_spec.knobs, name.seed)
+    b = generate_layout(name.zone_spec.knobs, name.seed)
     assert a == b
 
 
 @pytest.mark.parametrize(("game", "state"), ALL_LEVELS)
 def test_obstacles_stay_within_jump_reach(game: str, state: str) -> None:
     name = resolve_level(game, state)
-    layout = generate_layout(name.spec.knobs, name.seed)
+    layout = generate_layout(name.zone_spec.knobs, name.seed)
     ground = layout.ground
     pit_run = 0
     for x in range(1, layout.width):

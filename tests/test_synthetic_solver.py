@@ -6,7 +6,7 @@ import pytest
 
 from sonic_rgc.envs.synthetic import load_level
 from sonic_rgc.envs.synthetic.calibrate import play
-from sonic_rgc.envs.synthetic.levels import GAMES, game_states
+from sonic_rgc.envs.synthetic.level_spec import GAMES, game_states
 from sonic_rgc.envs.synthetic.solver import MAX_AGENT_STEPS, SolverError, solve
 
 ALL_LEVELS = [(g, s) for g in GAMES for s in game_states(g)]

@@ -15,7 +15,7 @@ import stable_retro
 import stable_retro.data as retro_data
 
 from sonic_rgc.errors import RomNotFoundError
-from sonic_rgc.levels import INTEGRATIONS, Level, normalise_game, validate_level
+from sonic_rgc.levels import Level, integrations, normalise_game, validate_level
 
 CONTEST_SCENARIO = "contest"
 """The scenario with the contest's reward and done (``contest.json`` + ``script.lua``)."""
@@ -26,7 +26,7 @@ IMPORT_COMMAND = "python -m stable_retro.import <folder with your ROMs>"
 def rom_available(game: str) -> bool:
     """Whether ``game``'s ROM is imported into stable-retro (so the retro backend can run it)."""
     try:
-        retro_data.get_romfile_path(normalise_game(game), INTEGRATIONS)
+        retro_data.get_romfile_path(normalise_game(game), integrations())
     except FileNotFoundError:
         return False
     return True
@@ -66,7 +66,7 @@ class RetroLevelEnv(gym.Wrapper):
 
     def load_state(self, state: str) -> None:
         validate_level(Level(self.game, state))
-        self.env.unwrapped.load_state(state, INTEGRATIONS)
+        self.env.unwrapped.load_state(state, integrations())
 
     @property
     def can_step_blind(self) -> bool:
@@ -122,13 +122,13 @@ def make_retro_env(level: Level, *, scenario: str | None = None) -> RetroLevelEn
     validate_level(level)
     _require_rom(level.game)
     if scenario is None:
-        has_contest = CONTEST_SCENARIO in retro_data.list_scenarios(level.game, INTEGRATIONS)
+        has_contest = CONTEST_SCENARIO in retro_data.list_scenarios(level.game, integrations())
         scenario = CONTEST_SCENARIO if has_contest else "scenario"
     env = stable_retro.make(
         level.game,
         state=level.state,
         scenario=scenario,
-        inttype=INTEGRATIONS,
+        inttype=integrations(),
         use_restricted_actions=stable_retro.Actions.ALL,
         render_mode=None,
     )

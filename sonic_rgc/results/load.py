@@ -15,14 +15,15 @@ import csv
 import io
 import json
 import math
-import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
+from sonic_rgc.errors import LevelError
 from sonic_rgc.fsutil import os_reason
+from sonic_rgc.levels import SPLIT_COLUMNS, bare_game, read_split_rows
 from sonic_rgc.results.errors import DamagedFilesError, NotASweepError, ResultsError, damaged
 from sonic_rgc.rundir import CONFIG, CURVE_LEVEL_SET, FINAL_LEVEL_SETS, RunDir
 
@@ -32,7 +33,6 @@ _R = TypeVar("_R")
 JOINT_LABEL = "joint"
 """The label every other curriculum is normalised by (Joint = 1.0)."""
 
-_VERSION_SUFFIX = re.compile(r"-v\d+$")
 
 NO_RUN_DIRECTORY = "the run directory"
 """What a planned run lacks when its directory does not exist (it never started, or not here)."""
@@ -172,7 +172,7 @@ def split_stem(split: str) -> str:
 def _level_key(level: str) -> tuple[str, str]:
     """(game without its ``-vN`` suffix, state) of a ``GAME[-v0]/STATE`` level name."""
     game, _, state = level.rpartition("/")
-    return _VERSION_SUFFIX.sub("", game), state
+    return bare_game(game), state
 
 
 def level_state(level: str) -> str:
@@ -317,14 +317,14 @@ def _read_split(run_dir: RunDir) -> dict[str, list[tuple[str, str]]]:
     """
     path = run_dir.split
     levels: dict[str, list[tuple[str, str]]] = {s: [] for s in FINAL_LEVEL_SETS}
-    for row in read_rows(path, ("game", "state", "set")):
-        if row["set"] not in levels or not row["game"] or not row["state"]:
-            raise damaged(
-                path,
-                f", line {row.line} is not a level of the run's split ({','.join(row.values())!r}); "
-                "restore it from the split file the run trained on",
-            )
-        levels[row["set"]].append((_VERSION_SUFFIX.sub("", row["game"]), row["state"]))
+    read_rows(path, SPLIT_COLUMNS)  # whole and readable (cut short, binary: named as every file is)
+    try:
+        rows = read_split_rows(path)
+    except LevelError as exc:
+        where = str(exc).removeprefix(f"{path}:")
+        raise damaged(path, f", line {where}; restore it from the split file the run trained on") from None
+    for row in rows:
+        levels[row.set].append((bare_game(row.game), row.state))
     if not levels[FINAL_LEVEL_SETS[0]]:
         raise damaged(path, "lists no training level (cut short?); restore it from the run's split file")
     return levels

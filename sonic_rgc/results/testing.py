@@ -225,7 +225,7 @@ DAMAGED_RUN_FILES: dict[str, Damage] = {
     "split cut mid-row": Damage(_split, cut(9), "is cut short"),
     "split cut at a row": Damage(_split, drop_last_line, f"lacks level(s) {_B1} that the run's evaluations"),
     "split with a short row": Damage(_split, lambda p: replace_line(p, 3, _A2), ", line 3 has 2 fields"),
-    "split with an unknown set": Damage(_split, lambda p: replace_line(p, 3, f"{_A2},tr"), ", line 3 is not"),
+    "split with an unknown set": Damage(_split, lambda p: replace_line(p, 3, f"{_A2},tr"), ": set must"),
     "split of binary bytes": Damage(_split, _write(bytes(range(128, 256))), "is not text"),
     "levels.csv cut mid-row": Damage(_test_levels, cut(5), "is cut short"),
     "levels.csv with a short row": Damage(_test_levels, lambda p: replace_line(p, 2, f"{_B1},x"), "2 fields"),

@@ -35,7 +35,7 @@ from typing import Any
 
 from sonic_rgc.errors import ConfigError, PathError, SonicRgcError
 from sonic_rgc.fsutil import LOCK_FILE, DirLock, atomic_write_with, ensure_dir, partial_writes
-from sonic_rgc.levels import load_split
+from sonic_rgc.levels import SPLIT_COLUMNS, load_split, split_csv_text
 from sonic_rgc.rundir import (
     CURRICULUM_COLUMNS,
     EPISODE_COLUMNS,
@@ -67,9 +67,6 @@ from sonic_rgc.sweep.spec import SWEEP_JSON, RunSpec, SweepPlan, merge_plans, re
 
 RUNS = "runs"
 """The store's folder of runs, as in a sweep directory."""
-
-SPLIT_COLUMNS = ("game", "state", "set")
-"""The header of a run's ``split.csv``."""
 
 _LAYOUT = RunDir(Path())
 """A run directory's file names, relative to its folder."""
@@ -136,12 +133,9 @@ def _check_content(files: dict[str, bytes], what: str) -> None:
             check_json(name, data, what)
 
 
-def _split_rows(split: str) -> list[tuple[str, str, str]]:
-    """The planned split's levels as ``split.csv`` lists them (training levels, then test levels)."""
-    loaded = load_split(split)
-    return [(lvl.game, lvl.state, "train") for lvl in loaded.train] + [
-        (lvl.game, lvl.state, "test") for lvl in loaded.test
-    ]
+def _split_rows(split: str) -> list[list[str]]:
+    """The planned split's levels as the trainer writes them into ``split.csv``, header dropped."""
+    return [line.split(",") for line in split_csv_text(load_split(split)).splitlines()[1:]]
 
 
 def split_sha256(rows: Iterable[Iterable[str]]) -> str:

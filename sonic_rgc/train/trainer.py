@@ -32,7 +32,7 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import CheckpointError, ConfigError, EnvFault, RomNotFoundError, check_choice
 from sonic_rgc.evaluate import oversubscription
 from sonic_rgc.fsutil import DiskFullError, atomic_write_json, atomic_write_text
-from sonic_rgc.levels import Level, Split, is_ale_game, load_split
+from sonic_rgc.levels import Level, Split, is_ale_game, load_split, split_csv_text
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
 from sonic_rgc.seeding import TRAINER_STREAMS, derive_seed
 from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
@@ -145,13 +145,6 @@ def check_replay_fits(config: TrainConfig) -> None:
 
 def _gib(nbytes: int) -> str:
     return f"{nbytes / 2**30:.1f} GiB"
-
-
-def _split_csv(split: Split) -> str:
-    rows = ["game,state,set"]
-    rows += [f"{lvl.game},{lvl.state},train" for lvl in split.train]
-    rows += [f"{lvl.game},{lvl.state},test" for lvl in split.test]
-    return "\n".join(rows) + "\n"
 
 
 class TrainingSession:
@@ -362,7 +355,7 @@ class TrainingSession:
                 "agent": self.agent.state_dict(include_replay=self.config.save_replay),
                 "curriculum": self.curriculum.state_dict(),
                 "counters": dataclasses.asdict(self.counters),
-                "split": _split_csv(self.split),  # so an evaluation away from the run knows its levels
+                "split": split_csv_text(self.split),  # so an evaluation away from the run knows its levels
                 "next_checkpoint_step": self.next_checkpoint_step,
                 "elapsed_s": self.elapsed_s + self._since_start(),
                 "records": {
@@ -501,7 +494,7 @@ def train(
             torch_threads=torch.get_num_threads(),
             cpu_count=os.cpu_count(),
         )
-        write_static_files(run, resolved.to_dict(), _split_csv(split), metadata)
+        write_static_files(run, resolved.to_dict(), split_csv_text(split), metadata)
         session = TrainingSession(resolved, run, split, quiet=quiet)
         session.say(f"backend {backend} ({reason}); device {device}; run directory {run.root}")
         session.execute()

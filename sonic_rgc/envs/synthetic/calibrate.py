@@ -1,18 +1,18 @@
 """Difficulty calibration: the contest return of simple policies and of the solver on each level.
 
-``python -m sonic_rgc.envs.synthetic.calibrate [--levels GAME:STATE ...] [--csv FILE ...]
+``python -m sonic_rgc.envs.synthetic.calibrate [--levels GAME/STATE ...] [--csv FILE ...]
 [--difficulty full|short]`` plays, at
 the agent's level (the contest's 7 actions, 4 frames each, 4,500 steps, no sticky actions): a uniform
 random policy (mean over seeds), "hold RIGHT", "RIGHT with a jump every k steps" and the solver's plan,
-and prints a markdown table of contest returns (progress 9000 + time bonus up to 1000). Each ``--csv``
-file (columns ``game,state``, like the contest's split files) adds a row with its levels' means.
+and prints a markdown table of contest returns (the act's progress reward + the time bonus). Each
+``--csv`` file (a level list ``game,state``, like the contest's, read by ``sonic_rgc.levels``) adds a
+row with its levels' means.
 Without levels, every state of Sonic 1 and Sonic 2 is played, grouped by game and zone.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -20,11 +20,19 @@ from dataclasses import dataclass
 from sonic_rgc.envs.synthetic import physics
 from sonic_rgc.envs.synthetic.contest_actions import ACTION_BITS, FRAME_SKIP, RIGHT, B
 from sonic_rgc.envs.synthetic.difficulty import DIFFICULTIES
-from sonic_rgc.envs.synthetic.env import COMPLETION_RETURN, ContestReward, load_level
+from sonic_rgc.envs.synthetic.env import ContestReward, load_level
 from sonic_rgc.envs.synthetic.layout import Layout
-from sonic_rgc.envs.synthetic.levels import GAMES, canonical_game, game_states, resolve_level
+from sonic_rgc.envs.synthetic.level_spec import GAMES, game_states, resolve_level
 from sonic_rgc.envs.synthetic.solver import MAX_AGENT_STEPS, solve
-from sonic_rgc.errors import LevelError
+from sonic_rgc.levels import (
+    COMPLETION_RETURN,
+    SPLIT_COLUMNS,
+    Level,
+    bare_game,
+    load_levels,
+    load_split,
+    read_split_header,
+)
 
 Policy = Callable[[int], int]  # agent step -> action index
 
@@ -83,56 +91,46 @@ def calibrate_level(
     return row
 
 
-def _read_csv(path: str) -> list[tuple[str, str]]:
-    try:
-        with open(path, newline="") as f:
-            rows = [r for r in csv.DictReader(f)]
-    except OSError as e:
-        raise LevelError(f"cannot read level list {path!r}: {e}") from e
-    if rows and not {"game", "state"} <= set(rows[0]):
-        raise LevelError(f"{path}: need columns 'game,state' (the contest's split file format)")
-    return [(r["game"], r["state"]) for r in rows]
-
-
-def _parse_level(text: str) -> tuple[str, str]:
-    game, sep, state = text.partition(":")
-    if not sep:
-        raise LevelError(
-            f"--levels {text!r}: write GAME:STATE, e.g. SonicTheHedgehog-Genesis:GreenHillZone.Act1"
-        )
-    return game, state
+def _file_levels(path: str) -> tuple[Level, ...]:
+    """Every level of a split file (``game,state,set``) or a level list (``game,state``)."""
+    if tuple(read_split_header(path)) == SPLIT_COLUMNS:
+        split = load_split(path)
+        return split.train + split.test
+    return load_levels(path)
 
 
 def main(argv: list[str] | None = None) -> None:
     """Print the calibration table (markdown) for the chosen levels."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--levels", nargs="*", default=[], help="GAME:STATE pairs (default: all states)")
+    parser.add_argument("--levels", nargs="*", default=[], help="GAME/STATE levels (default: all states)")
     parser.add_argument("--csv", nargs="*", default=[], help="level lists (game,state); adds mean rows")
     parser.add_argument("--jump-every", type=int, nargs="*", default=[5, 10, 20], help="k of 'jump every k'")
     parser.add_argument("--random-seeds", type=int, default=5, help="episodes of the random policy per level")
     parser.add_argument("--difficulty", choices=DIFFICULTIES, default="full", help="the synthetic difficulty")
     args = parser.parse_args(argv)
-    groups = {path: _read_csv(path) for path in args.csv}
-    levels = [_parse_level(t) for t in args.levels]
-    levels += [lv for rows in groups.values() for lv in rows]
+    groups = {path: _file_levels(path) for path in args.csv}
+    levels = [Level.parse(text) for text in args.levels]
+    levels += [level for members in groups.values() for level in members]
     if not levels:
-        levels = [(g, s) for g in GAMES for s in game_states(g)]
-    levels = list(dict.fromkeys((canonical_game(g), s) for g, s in levels))
-    for g, s in levels:
-        resolve_level(g, s)
-    rows = {lv: calibrate_level(*lv, args.jump_every, args.random_seeds, args.difficulty) for lv in levels}
+        levels = [Level(g, s) for g in GAMES for s in game_states(g)]
+    levels = list(dict.fromkeys(levels))
+    for level in levels:
+        resolve_level(level.game, level.state)
+    rows = {
+        level: calibrate_level(level.game, level.state, args.jump_every, args.random_seeds, args.difficulty)
+        for level in levels
+    }
     columns = list(next(iter(rows.values())))
     print("| game | level | " + " | ".join(columns) + " |")
     print("|---|---|" + "---|" * len(columns))
-    for (g, s), row in rows.items():
-        print(
-            f"| {g.removesuffix('-Genesis')} | {s} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |"
-        )
+    for level, row in rows.items():
+        game = bare_game(level.game).removesuffix("-Genesis")
+        print(f"| {game} | {level.state} | " + " | ".join(f"{v:.0f}" for v in row.values()) + " |")
     for path, members in groups.items():
-        chosen = [rows[(canonical_game(g), s)] for g, s in members]
+        chosen = [rows[level] for level in members]
         means = [sum(r[c] for r in chosen) / len(chosen) for c in columns]
         print(f"| mean | {path} ({len(chosen)}) | " + " | ".join(f"{v:.0f}" for v in means) + " |")
-    beaten = [f"{g}:{s}" for (g, s), row in rows.items() if row["right"] >= COMPLETION_RETURN]
+    beaten = [str(level) for level, row in rows.items() if row["right"] >= COMPLETION_RETURN]
     print(f"\nlevels beaten by holding RIGHT: {len(beaten)} {beaten if beaten else ''}")
 
 

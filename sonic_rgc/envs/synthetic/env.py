@@ -20,30 +20,27 @@ from sonic_rgc.envs.synthetic import physics
 from sonic_rgc.envs.synthetic.difficulty import difficulty_knobs
 from sonic_rgc.envs.synthetic.generator import generate_layout
 from sonic_rgc.envs.synthetic.layout import SCREEN_HEIGHT, SCREEN_WIDTH, Layout
-from sonic_rgc.envs.synthetic.levels import LevelName, resolve_level
+from sonic_rgc.envs.synthetic.level_spec import LevelSpec, resolve_level
 from sonic_rgc.envs.synthetic.render import Renderer, camera_x, render_static
 from sonic_rgc.errors import ConfigError
+from sonic_rgc.levels import ACT_PROGRESS_REWARD
 
 #: Genesis buttons in stable-retro's order.
 BUTTONS = ["B", "A", "MODE", "START", "UP", "DOWN", "LEFT", "RIGHT", "C", "Y", "X", "Z"]
 _JUMP_BUTTONS = (0, 1, 8)  # B, A and C all jump, as in the games
 _DOWN, _LEFT, _RIGHT = 5, 6, 7
 
-#: The contest's reward constants (``script.lua`` of the Sonic integrations: 9,000 for the whole level,
-#: up to 1,000 more for finishing before 18,000 frames).
-PROGRESS_REWARD = 9000.0
+#: The contest's time bonus (``script.lua`` of the Sonic integrations: up to 1,000 for finishing
+#: before 18,000 frames, on top of ``ACT_PROGRESS_REWARD`` for the whole level's progress).
 TIME_BONUS_REWARD = 1000.0
 TIME_BONUS_FRAMES = 18000
-#: A contest return this high means the level was finished (progress to the end is worth
-#: ``PROGRESS_REWARD``; one point below it absorbs float rounding of the summed rewards).
-COMPLETION_RETURN = PROGRESS_REWARD - 1.0
 
 
 @dataclass(frozen=True)
 class LoadedLevel:
     """A generated level and its static image (shared read-only by the envs of a process)."""
 
-    name: LevelName
+    name: LevelSpec
     layout: Layout
     image: np.ndarray  # (224, width, 3): the level with every ring, without Sonic and enemies
     ring_patches: list[np.ndarray]  # the image under each ring without it
@@ -58,8 +55,8 @@ def load_level(game: str, state: str, difficulty: str = "full") -> LoadedLevel:
     """Generate (once per process) the level ``state`` of ``game`` at ``difficulty`` (difficulty.py);
     LevelError for unknown names."""
     name = resolve_level(game, state)
-    layout = generate_layout(difficulty_knobs(name.spec.knobs, difficulty), name.seed)
-    image, patches = render_static(layout, name.spec.theme)
+    layout = generate_layout(difficulty_knobs(name.zone_spec.knobs, difficulty), name.seed)
+    image, patches = render_static(layout, name.zone_spec.theme)
     image.flags.writeable = False
     for patch in patches:
         patch.flags.writeable = False
@@ -91,7 +88,7 @@ class ContestReward:
     def update(self, x: float, frame: int) -> tuple[float, bool]:
         """Reward of the frame that brought Sonic to ``x`` (``frame`` frames after reset); done flag."""
         progress = min(max(x - self.x0, 0.0), self.end_x) / self.end_x
-        reward = (progress - self.progress) * PROGRESS_REWARD
+        reward = (progress - self.progress) * ACT_PROGRESS_REWARD
         self.progress = progress
         if progress >= 1.0:
             reward += (1.0 - min(max(frame / TIME_BONUS_FRAMES, 0.0), 1.0)) * TIME_BONUS_REWARD
@@ -138,7 +135,7 @@ class SyntheticSonicEnv(gym.Env):
         layout = self._level.layout
         if getattr(self, "_renderer_level", None) is not self._level:
             self._renderer = Renderer(
-                layout, self._level.name.spec.theme, self._level.image, self._level.ring_patches
+                layout, self._level.name.zone_spec.theme, self._level.image, self._level.ring_patches
             )
             self._renderer_level = self._level
         else:
@@ -179,7 +176,7 @@ class SyntheticSonicEnv(gym.Env):
             "lives": st.lives,
             "rings": st.rings,
             "score": st.score,
-            "zone": name.spec.zone_id,
+            "zone": name.zone_spec.zone_id,
             "act": name.act - 1,
             "level_end_bonus": st.level_end_bonus,
         }

@@ -2,7 +2,7 @@
 
 A level is named by its game and state (``GreenHillZone.Act2``). The *zone* picks a :class:`ZoneSpec`
 from :data:`ZONES`: a :class:`Theme` (what the zone looks like) and :class:`GeneratorKnobs` (what its
-levels are made of). The *act* only picks the layout seed (see ``levels.level_seed``), so acts of one
+levels are made of). The *act* only picks the layout seed (see ``level_spec.level_seed``), so acts of one
 zone share a look and a difficulty profile but differ in their arrangement of obstacles.
 
 To change how hard the levels are, or how much the held-out acts differ from the training acts, edit
