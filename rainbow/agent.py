@@ -16,6 +16,7 @@ from rainbow.errors import RainbowError
 from rainbow.networks import RainbowNetwork, scale_frames
 from rainbow.projection import categorical_projection
 from rainbow.replay import ReplayBatch, ReplayBuffer
+from rainbow.schedule import UpdateSchedule
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
@@ -71,10 +72,10 @@ class LearnTerms:
 class RainbowAgent:
     """Online and target networks, Adam, the replay, and the schedule of updates.
 
-    Schedule: learning starts when the replay first holds ``learning_starts_transitions``; from then
-    on one update falls due every ``update_period_steps`` training agent steps, and due updates that
-    the replay cannot serve yet (less than a batch) are owed, not dropped. So any two data rules that
-    reach the same replay size at about the same step make the same number of updates.
+    Schedule: :class:`rainbow.schedule.UpdateSchedule`, the equal-learning rule every track shares
+    (learning starts at ``learning_starts_transitions`` in the replay, then one update per
+    ``update_period_steps`` training agent steps, owed updates made up, a target copy every
+    ``target_update_steps``).
 
     Seeding: ``seed`` fixes network initialisation, the noise generator, epsilon-greedy draws and
     replay sampling, so the same seed on the same device gives the same actions and updates.
@@ -114,16 +115,15 @@ class RainbowAgent:
         self.target.reset_noise(self.noise_generator)
         self.rng = np.random.default_rng(int(action_seed))
         self.replay = ReplayBuffer.from_config(config, self.obs_shape, seed=int(replay_seed))
-        self.steps = 0
-        """Training agent steps seen (the schedule's clock)."""
+        self.schedule = UpdateSchedule(
+            learning_starts=config.learning_starts_transitions,
+            update_period_steps=config.update_period_steps,
+            batch_size=config.batch_size,
+            target_update_steps=config.target_update_steps,
+        )
+        """When updates and target syncs fall due (its clock counts training agent steps)."""
         self.updates = 0
-        """Learn steps made."""
-        self.updates_owed = 0
-        """Updates that fell due while the replay could not serve a batch; made up when it can."""
-        self.learning_start_step: int | None = None
-        """``steps`` when learning started (the replay first held ``learning_starts_transitions``)."""
-        self.learning_start_replay_size: int | None = None
-        """Sampleable transitions in the replay when learning started."""
+        """Updates made."""
         self.act_calls = 0
         """Training act() calls (the noise resampling period counts them)."""
         self._noise_borrowed = False
@@ -227,9 +227,33 @@ class RainbowAgent:
 
     # --- learning ------------------------------------------------------------------------------
     @property
+    def steps(self) -> int:
+        """Training agent steps seen (the schedule's clock; epsilon and the IS exponent anneal on it)."""
+        return self.schedule.steps
+
+    @steps.setter
+    def steps(self, value: int) -> None:
+        self.schedule.steps = value
+
+    @property
+    def updates_owed(self) -> int:
+        """Updates that fell due while the replay could not serve a batch; made up when it can."""
+        return self.schedule.updates_owed
+
+    @property
+    def learning_start_step(self) -> int | None:
+        """``steps`` when learning started (the replay first held ``learning_starts_transitions``)."""
+        return self.schedule.learning_start_step
+
+    @property
+    def learning_start_replay_size(self) -> int | None:
+        """Sampleable transitions in the replay when learning started."""
+        return self.schedule.learning_start_replay_size
+
+    @property
     def learning_started(self) -> bool:
         """Whether the replay has reached ``learning_starts_transitions`` (updates fall due since)."""
-        return self.learning_start_step is not None
+        return self.schedule.learning_started
 
     def learn(self, batch: ReplayBatch | None = None) -> dict[str, float]:
         """One update on a replay sample (or on the given batch): loss, gradient step, priorities."""
@@ -348,28 +372,13 @@ class RainbowAgent:
         """Copy the online network's weights into the target network."""
         self.target.load_state_dict(self.online.state_dict())
 
-    def learn_on_schedule(self, num_env_steps: int = 1) -> list[dict[str, float]]:
-        """Count ``num_env_steps`` more training agent steps (one per environment that acted) and make
-        the updates and target syncs that fall due (see the class docstring); returns their metrics.
-
-        Learning starts at the first call that finds the replay at ``learning_starts_transitions``;
-        that call's steps count after the start."""
-        if num_env_steps < 0:
-            raise RainbowError(f"num_env_steps must be non-negative, got {num_env_steps}")
-        c = self.config
-        before, self.steps = self.steps, self.steps + num_env_steps
-        if not self.learning_started and len(self.replay) >= c.learning_starts_transitions:
-            self.learning_start_step = before
-            self.learning_start_replay_size = len(self.replay)
-        metrics: list[dict[str, float]] = []
-        if self.learning_started:
-            start = self.learning_start_step
-            old, new = max(before, start) - start, self.steps - start
-            self.updates_owed += new // c.update_period_steps - old // c.update_period_steps
-            if len(self.replay) >= c.batch_size:
-                metrics = [self.learn() for _ in range(self.updates_owed)]
-                self.updates_owed = 0
-        if self.steps // c.target_update_steps > before // c.target_update_steps:
+    def learn_on_schedule(self, agent_steps: int = 1) -> list[dict[str, float]]:
+        """Count ``agent_steps`` more training agent steps (one per environment that acted) and make
+        the updates and target syncs that fall due (:class:`~rainbow.schedule.UpdateSchedule`);
+        returns the updates' metrics."""
+        due = self.schedule.advance(agent_steps, len(self.replay))
+        metrics = [self.learn() for _ in range(due.updates)]
+        if due.sync_target:
             self.sync_target()
         return metrics
 
@@ -386,9 +395,7 @@ class RainbowAgent:
             "optimizer": self.optimizer.state_dict(),
             "steps": self.steps,
             "updates": self.updates,
-            "updates_owed": self.updates_owed,
-            "learning_start_step": self.learning_start_step,
-            "learning_start_replay_size": self.learning_start_replay_size,
+            **self.schedule.state_dict(),
             "act_calls": self.act_calls,
             "noise_borrowed": self._noise_borrowed,
             "noise_generator": self.noise_generator.get_state(),
@@ -409,10 +416,8 @@ class RainbowAgent:
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.steps, self.updates, self.act_calls = state["steps"], state["updates"], state["act_calls"]
-        self.updates_owed = state["updates_owed"]
-        self.learning_start_step = state["learning_start_step"]
-        self.learning_start_replay_size = state["learning_start_replay_size"]
+        self.schedule.load_state_dict(state)
+        self.updates, self.act_calls = state["updates"], state["act_calls"]
         self._noise_borrowed = state["noise_borrowed"]
         self.noise_generator.set_state(state["noise_generator"])
         self.rng.bit_generator.state = state["rng"]

@@ -58,14 +58,18 @@ def test_every_method_makes_the_same_updates(tmp_path: Path) -> None:
         summaries[method] = train_agent(small(method=method, epopt=epopt), tmp_path / method)["learning"]
     for method, learning in summaries.items():
         assert learning["train_steps"] == 1_200, method
-        assert learning["learning_started_step"] == 300, method
-        assert learning["updates"] == 1_200 - 300 + 1, method
+        # the replay's 300th transition starts learning: 299 steps before it, an update at every step on
+        assert learning["learning_started_step"] == 299, method
+        assert learning["updates"] == 1_200 - 299, method
     assert summaries["rgc"]["eval_steps"] == 2 * summaries["rgc"]["train_steps"]  # K=1: pre + post
     assert all(summaries[m]["eval_steps"] == 0 for m in METHODS if m != "rgc")
     # EPOpt: the warm-up batch (progress 0) writes through; the adversarial one (progress 0.5) keeps
     # the worse of its 2 episodes (ceil(0.2 * 2) = 1) and drops the other.
     epopt = summaries["epopt"]
     assert epopt["transitions_committed"] == 300 and epopt["transitions_discarded"] == 300
+    for learning in summaries.values():  # counted as the Sonic loop counts them (test_train_loop.py)
+        staged = learning["transitions_committed"] + learning["transitions_discarded"]
+        assert learning["transitions_written"] + staged == learning["train_steps"]
     assert epopt["replay_size"] == 600 + 300
     rows = read_csv(tmp_path / "epopt" / "episodes.csv")
     adversarial = [r for r in rows if r["kind"] == "adversarial"]

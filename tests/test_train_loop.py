@@ -296,6 +296,8 @@ def test_every_curriculum_gets_the_same_updates_from_the_same_replay_size() -> N
     assert min(updates.values()) >= (budget - 200 - 2 * (n_step + 1)) // period - 1, updates
     for loop, rec, _ in runs.values():
         assert rec.updates == loop.agent.updates and loop.agent.updates_owed == 0
+        c = loop.counters  # every training transition is written through, or staged then committed or not
+        assert c.transitions_written + c.transitions_committed + c.transitions_discarded == c.train_steps
 
 
 @pytest.mark.parametrize("eval_greedy", [True, False])

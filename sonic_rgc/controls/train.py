@@ -4,9 +4,10 @@ A round (see :mod:`sonic_rgc.curricula.base`) is run in order: its pre-evaluatio
 training episodes, its post-evaluation episodes; then ``curriculum.observe``. The rules are the Sonic
 loop's, so every method learns alike:
 
-- **Equal learning.** Updates start when the replay holds ``learning_starts_transitions`` and then
-  fall due once every ``update_period_steps`` *training* steps, whatever the method; evaluation
-  episodes make no update and store nothing. Every method's agent therefore makes the same number of
+- **Equal learning.** :class:`rainbow.schedule.UpdateSchedule`, the Rainbow agent's own rule:
+  updates start when the replay holds ``learning_starts_transitions`` and then fall due once every
+  ``update_period_steps`` *training* steps, whatever the method; evaluation episodes make no update
+  and store nothing. Every method's agent therefore makes the same number of
   updates in the same budget (``metadata.json`` records it).
 - **EPOpt's filtering.** A round the curriculum ``filters`` (an adversarial batch) has its episodes
   staged; when the batch has been played, ``select`` names the worst ones and only those enter the
@@ -34,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from rainbow.schedule import UpdateSchedule
 from sonic_rgc.controls.config import ControlsConfig
 from sonic_rgc.controls.ddpg import DDPGAgent
 from sonic_rgc.controls.envs import TaskEnv, make_env
@@ -59,10 +61,12 @@ class LoopState:
     train_steps: int = 0
     eval_steps: int = 0
     train_episodes: int = 0
-    learning_started_step: int | None = None
     transitions_written: int = 0
+    """Training transitions written through to the replay as they were played."""
     transitions_committed: int = 0
+    """Staged training transitions that the curriculum's select let into the replay."""
     transitions_discarded: int = 0
+    """Staged training transitions that never entered the replay (not selected, or cut off)."""
     seconds: float = 0.0
     episodes: list[dict[str, Any]] = field(default_factory=list)
     curriculum: list[dict[str, Any]] = field(default_factory=list)
@@ -84,6 +88,12 @@ class ControlsTrainer:
             config.curriculum_name, config.task_space(), config.seed, config.curriculum_options
         )
         self.state = LoopState()
+        self.schedule = UpdateSchedule(
+            learning_starts=config.learning_starts_transitions,
+            update_period_steps=config.update_period_steps,
+            batch_size=config.ddpg.batch_size,
+        )
+        """The equal-learning rule's clock (DDPG has soft target updates, so no target copies)."""
 
     # --- the run -----------------------------------------------------------------------------------
 
@@ -134,7 +144,7 @@ class ControlsTrainer:
 
     def _play_round(self, round_: Round, budget: int) -> RoundOutcome | None:
         """Play one round; None when the budget ran out inside it (the round is not observed)."""
-        learning_started = self.state.learning_started_step is not None
+        learning_started = self.schedule.learning_started
         seeds = [
             derive_seed(self.config.seed, _EVAL_STREAM, round_.round_id, k)
             for k in range(len(round_.pre_eval_tasks))
@@ -212,7 +222,7 @@ class ControlsTrainer:
             transitions.append((obs, action, float(reward), next_obs, bool(terminated)))
             if not stage:
                 agent.add(obs, action, float(reward), next_obs, bool(terminated))
-            state.transitions_written += 1
+                state.transitions_written += 1
             state.train_steps += 1
             total += float(reward)
             self._learn_on_schedule()
@@ -221,13 +231,8 @@ class ControlsTrainer:
                 return total, transitions
 
     def _learn_on_schedule(self) -> None:
-        """The equal-learning rule: start at the replay threshold, then one update per period."""
-        state, cfg = self.state, self.config
-        if state.learning_started_step is None:
-            if self.agent.replay.size < cfg.learning_starts_transitions:
-                return
-            state.learning_started_step = state.train_steps
-        if (state.train_steps - state.learning_started_step) % cfg.update_period_steps == 0:
+        """Count one training step and make the updates that fall due (the equal-learning rule)."""
+        for _ in range(self.schedule.advance(1, self.agent.replay.size).updates):
             self.agent.update()
 
     def _evaluate(self, task: dict[str, Any], seed: int) -> tuple[float, int]:
@@ -263,6 +268,7 @@ class ControlsTrainer:
                 "agent": self.agent.state_dict(include_replay=True),
                 "curriculum": self.curriculum.state_dict(),
                 "loop": self.state.to_dict(),
+                "schedule": self.schedule.state_dict(),
             },
         )
         self._write_records()
@@ -273,6 +279,7 @@ class ControlsTrainer:
         self.agent.load_state_dict(data["agent"])
         self.curriculum.load_state_dict(data["curriculum"])
         self.state = LoopState(**data["loop"])
+        self.schedule.load_state_dict(data["schedule"])
 
     def _write_records(self) -> None:
         atomic_write_text(self.run.episodes, rows_csv(self.state.episodes))
@@ -284,7 +291,7 @@ class ControlsTrainer:
         rows = play_test_grid(self.agent, self.config.task)
         write_evaluation(self.run.evaluation, self.config.task, rows)
         state = self.state
-        learning_start = state.learning_started_step
+        learning_start = self.schedule.learning_start_step
         metadata = run_metadata(
             finished=True,
             task=self.config.task,
