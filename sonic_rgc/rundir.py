@@ -50,6 +50,10 @@ from sonic_rgc.errors import CheckpointError, LevelError
 from sonic_rgc.fsutil import LOCK_FILE, DirLock, is_partial_write, os_reason, partial_writes
 from sonic_rgc.levels import read_split_rows
 
+RUNS = "runs"
+"""The folder of run directories: in a sweep directory, in a results store (both tracks), and the
+trainer's default root."""
+
 CONFIG = "config.json"
 SPLIT = "split.csv"
 METADATA = "metadata.json"
@@ -129,6 +133,18 @@ _CURVE_EVALUATION = re.compile(rf"{PERIODIC_PREFIX}(\d+)-{CURVE_LEVEL_SET}")
 def evaluation_name(checkpoint_stem: str, levels: str) -> str:
     """The folder name of an evaluation under ``eval/``: ``<checkpoint stem>-<level set>``."""
     return f"{checkpoint_stem}-{levels}"
+
+
+def run_name(split_name: str, curriculum_label: str, seed: int) -> str:
+    """``<split>-<curriculum label>-s<seed>``: a Sonic-track run's folder under :data:`RUNS`
+    (``split_name``: the split file's stem, ``sonic1-split1``)."""
+    return f"{split_name}-{curriculum_label}-s{seed}"
+
+
+def controls_agent_name(task: str, method: str, seed: int) -> str:
+    """``<task>/<method>/seed<NN>``: a controls agent's folder under :data:`RUNS` (and its manifest's
+    name in a store)."""
+    return f"{task}/{method}/seed{seed:02d}"
 
 
 NAMED_LEVELS_SLUG = 40

@@ -19,7 +19,7 @@ from sonic_rgc.results.testing import (
     write_scored_sweep,
     write_sweep,
 )
-from sonic_rgc.rundir import RunDir
+from sonic_rgc.rundir import RUNS, RunDir
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
@@ -40,7 +40,7 @@ def test_figure2_writes_the_table_and_figures_and_lists_missing_runs(tmp_path: P
         planned[:3], [(100, 10), (200, 30), (300, 40)], strict=True
     ):
         write_run(
-            sweep / "runs" / run_name(split, label, seed),
+            sweep / RUNS / run_name(split, label, seed),
             curriculum=label,
             seed=seed,
             train={"A.Act1": train, "A.Act2": train},
@@ -146,7 +146,7 @@ def test_user_errors_exit_2_with_the_message(
 ) -> None:
     write_sweep(tmp_path / "nojoint", [("toy-split", "rgc", 0)])
     write_run(
-        tmp_path / "nojoint" / "runs" / "toy-split-rgc-s0", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 1}
+        tmp_path / "nojoint" / RUNS / "toy-split-rgc-s0", curriculum="rgc", train={"A.Act1": 1, "A.Act2": 1}
     )
     args, message = {
         "absent": (["figure2", str(tmp_path / "absent")], "is not a directory"),
@@ -163,7 +163,7 @@ def test_user_errors_exit_2_with_the_message(
 def test_paths_that_cannot_be_written_or_read_are_one_line(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     write_sweep(sweep, [("toy-split", "joint", 0)])
-    write_run(sweep / "runs" / "toy-split-joint-s0", curriculum="joint", train={"A.Act1": 1, "A.Act2": 2})
+    write_run(sweep / RUNS / "toy-split-joint-s0", curriculum="joint", train={"A.Act1": 1, "A.Act2": 2})
     (tmp_path / "a-file").write_text("not a folder")
     binary = tmp_path / "binary-sweep"
     binary.mkdir()
@@ -172,7 +172,7 @@ def test_paths_that_cannot_be_written_or_read_are_one_line(tmp_path: Path) -> No
         (["figure2", str(sweep), "--out-dir", f"{tmp_path}/a-file/figs"], "cannot create --out-dir"),
         (["figure2", str(sweep), "--out-dir", "/proc/sonic-rgc-test"], "cannot create --out-dir /proc/"),
         (["figure2", str(binary)], "sweep.json is not valid JSON"),
-        (["figure6", str(sweep / "runs" / "toy-split-joint-s0"), "--out", f"{tmp_path}/a-file/f6"], "a-file"),
+        (["figure6", str(sweep / RUNS / "toy-split-joint-s0"), "--out", f"{tmp_path}/a-file/f6"], "a-file"),
     ]
     for args, message in cases:
         proc = (

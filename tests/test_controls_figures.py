@@ -27,6 +27,7 @@ from sonic_rgc.controls.figures import (
 )
 from sonic_rgc.results.errors import DamagedFilesError, NoResultsError, ResultsError
 from sonic_rgc.results.testing import cut
+from sonic_rgc.rundir import RUNS
 
 EPISODES = {"pendulum": 4, "cartpole": 3, "ball": 3}
 """Episodes per setting in the fabricated files (few, to keep the stores small)."""
@@ -70,7 +71,7 @@ def write_agent(
         values = [float(scores)] * len(settings_)
     else:
         values = list(scores)
-    run = store / "runs" / task / method / f"seed{seed:02d}"
+    run = store / RUNS / task / method / f"seed{seed:02d}"
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.json").write_text(json.dumps({"task": task, "method": method, "seed": seed}) + "\n")
     variables = list(settings.TEST_GRIDS[task])
@@ -91,7 +92,7 @@ def write_agent(
 
 
 def unfinished(store: Path, task: str, method: str, seed: int) -> None:
-    run = store / "runs" / task / method / f"seed{seed:02d}"
+    run = store / RUNS / task / method / f"seed{seed:02d}"
     run.mkdir(parents=True)
     (run / "config.json").write_text("{}\n")
 
@@ -105,7 +106,7 @@ def hand_scores(store: Path, task: str, method: str) -> pd.DataFrame:
     metric = "error" if task == "ball" else "success"
     variables = list(settings.TEST_GRIDS[task])
     frames = []
-    for path in sorted((store / "runs" / task / method).glob("seed*/evaluation.csv")):
+    for path in sorted((store / RUNS / task / method).glob("seed*/evaluation.csv")):
         frame = pd.read_csv(path)
         frames.append(frame.groupby(variables)[metric].mean().rename(path.parent.name))
     return pd.concat(frames, axis=1).T  # agents x settings (pandas sorts the settings: grid order here)
@@ -234,7 +235,7 @@ def test_unfinished_runs_are_skipped_and_counted(tmp_path: Path) -> None:
     write_agent(store, "pendulum", "joint", 7, 1.0)
     unfinished(store, "pendulum", "joint", 3)
     unfinished(store, "pendulum", "epopt", 0)
-    (store / "runs" / "pendulum" / "joint" / "notes").mkdir()  # not a seed folder: ignored
+    (store / RUNS / "pendulum" / "joint" / "notes").mkdir()  # not a seed folder: ignored
     scores = load_scores(store, "pendulum")
     assert scores.seeds == {"joint": ["seed00", "seed07"]}
     assert scores.unfinished == {"joint": 1, "epopt": 1}

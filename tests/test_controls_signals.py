@@ -17,6 +17,8 @@ from pathlib import Path
 import psutil
 import pytest
 
+from sonic_rgc.rundir import RUNS
+
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
 AGENTS = ("joint", "rgc")
@@ -32,7 +34,7 @@ def controls_command(tmp_path: Path) -> list[str]:
 
 
 def agent_folder(root: Path, method: str) -> Path:
-    return root / "runs" / "pendulum" / method / "seed00"
+    return root / RUNS / "pendulum" / method / "seed00"
 
 
 def alive(process: psutil.Process) -> bool:
@@ -90,7 +92,7 @@ def test_a_signalled_controls_sweep_stops_its_agent_starts_no_other_and_resumes(
     ]
     assert f"pendulum/{AGENTS[0]}/seed00 interrupted (stopped ({name}))" in stdout
     assert not agent_folder(work, AGENTS[1]).exists(), "the queued agent was started"
-    assert not (store / "runs").exists() or not any((store / "runs").rglob("metadata.json"))
+    assert not (store / RUNS).exists() or not any((store / RUNS).rglob("metadata.json"))
 
     again = subprocess.run(controls_command(tmp_path), cwd=REPO, env=ENV, capture_output=True, text=True,
                            timeout=400)  # fmt: skip

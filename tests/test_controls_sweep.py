@@ -28,7 +28,7 @@ from sonic_rgc.controls.sweep import (
     unstored,
 )
 from sonic_rgc.errors import ConfigError, LockedError, PathError
-from sonic_rgc.rundir import ControlsRunDir
+from sonic_rgc.rundir import RUNS, ControlsRunDir
 
 REPO = Path(__file__).resolve().parents[1]
 STEPS = "1100"
@@ -57,7 +57,7 @@ def test_sweep_resumes_from_the_store_alone(tmp_path: Path) -> None:
     first = controls("pendulum", "--agents", "1", *common)
     assert first.returncode == 0, first.stderr
     assert "0 of 2 agents stored" in first.stdout and "training 2" in first.stdout
-    stored = store / "runs" / "pendulum" / "joint" / "seed00"
+    stored = store / RUNS / "pendulum" / "joint" / "seed00"
     assert sorted(p.name for p in stored.iterdir()) == [
         "config.json",
         "curriculum.csv",
@@ -101,7 +101,7 @@ def test_a_store_of_another_budget_is_refused(tmp_path: Path) -> None:
         draw=False,
     )
     run_sweep(config, log=lambda _: None)
-    trained = json.loads((store / "runs" / "ball" / "joint" / "seed00" / "config.json").read_text())
+    trained = json.loads((store / RUNS / "ball" / "joint" / "seed00" / "config.json").read_text())
     changes = settings.DDPG_CHANGES["ball"]
     assert {name: trained["ddpg"][name] for name in changes} == changes  # reached the trained agent
     other = ControlsSweepConfig(task="ball", methods=("joint",), agents=1, train_steps=300, store=store)
@@ -157,7 +157,7 @@ def test_ray_launcher_trains_on_a_local_cluster(tmp_path: Path) -> None:
     lines: list[str] = []
     paths = run_sweep(config, log=lines.append)
     assert any("1/1 cartpole/joint/seed00 done" in line for line in lines), lines
-    assert (store / "runs" / "cartpole" / "joint" / "seed00" / "evaluation.csv").is_file()
+    assert (store / RUNS / "cartpole" / "joint" / "seed00" / "evaluation.csv").is_file()
     drawn = ["figure4.png", "figure4.pdf", "figure4.csv", "figure4.md", "figure4-claims.md"]
     assert [p.name for p in paths] == drawn
 

@@ -14,6 +14,7 @@ from sonic_rgc.results import NoJointError, NoResultsError, aggregate, load_swee
 from sonic_rgc.results.aggregate import interval, ratio_of_means
 from sonic_rgc.results.tables import markdown
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
+from sonic_rgc.rundir import RUNS
 
 TRAIN = ("A.Act1", "A.Act2")
 TEST = ("B.Act1", "B.Act2")
@@ -26,7 +27,7 @@ def make_sweep(root: Path, scores: dict[str, list[tuple[float, float]]], split: 
     for label, agents in scores.items():
         for seed, (train, test) in enumerate(agents):
             write_run(
-                root / "runs" / run_name(split, label, seed),
+                root / RUNS / run_name(split, label, seed),
                 curriculum=label,
                 seed=seed,
                 split=split,
@@ -82,7 +83,7 @@ def test_iqm_is_rliables_on_scores_normalised_per_level(tmp_path: Path) -> None:
     rgc = [{"A.Act1": v, "A.Act2": w} for v, w in [(100, 10), (200, 60), (400, 20), (800, 80)]]
     for label, agents in (("joint", joint), ("rgc", rgc)):
         for seed, train in enumerate(agents):
-            write_run(tmp_path / "runs" / run_name("toy-split", label, seed), curriculum=label, train=train)
+            write_run(tmp_path / RUNS / run_name("toy-split", label, seed), curriculum=label, train=train)
     (row,) = [r for r in aggregate(load_sweep(tmp_path), reps=200).rows if r.label == "rgc"]
     normalised = np.array([[a["A.Act1"] / 200, a["A.Act2"] / 20] for a in rgc])
     assert row.iqm == pytest.approx(stats.trim_mean(normalised, 0.25, axis=None))
@@ -123,7 +124,7 @@ def test_without_joint_or_results_nothing_is_normalised(tmp_path: Path) -> None:
 def test_a_group_without_joint_is_noted_not_fatal(tmp_path: Path) -> None:
     make_sweep(tmp_path, {"joint": [(100, 10)], "rgc": [(200, 20)]}, split="one")
     write_run(
-        tmp_path / "runs" / "two-rgc-s0", curriculum="rgc", split="two", train=dict.fromkeys(TRAIN, 5.0)
+        tmp_path / RUNS / "two-rgc-s0", curriculum="rgc", split="two", train=dict.fromkeys(TRAIN, 5.0)
     )
     plan = json.loads((tmp_path / "sweep.json").read_text())
     plan["runs"].append({"name": "two-rgc-s0", "split": "two", "curriculum": "rgc", "options": {},
@@ -140,7 +141,7 @@ def test_updates_per_agent_are_shown_and_zero_updates_are_noted(tmp_path: Path) 
     updates = {"joint": (4_500, 4_502), "rgc": (0, 0)}
     for split, label, seed in planned:
         write_run(
-            tmp_path / "runs" / run_name(split, label, seed),
+            tmp_path / RUNS / run_name(split, label, seed),
             curriculum=label,
             seed=seed,
             train=dict.fromkeys(TRAIN, 10.0 + seed),

@@ -23,14 +23,14 @@ from sonic_rgc.results.atari import (
     table_markdown,
     write_report,
 )
-from sonic_rgc.rundir import EPISODE_COLUMNS, EVAL_LEVEL_COLUMNS, RunDir
+from sonic_rgc.rundir import EPISODE_COLUMNS, EVAL_LEVEL_COLUMNS, RUNS, RunDir, run_name
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def write_run(store: Path, game: str, seed: int, score: float, *, episodes: int = 10) -> RunDir:
     """A finished one-game run as the sweep exports it (config, metadata, episodes, final evaluation)."""
-    run = RunDir(store / "runs" / f"atari100k-{game.lower()}-joint-s{seed}")
+    run = RunDir(store / RUNS / run_name(f"atari100k-{game.lower()}", "joint", seed))
     run.root.mkdir(parents=True)
     run.config.write_text(json.dumps({"seed": seed, "split": f"atari100k-{game.lower()}"}))
     run.metadata.write_text(json.dumps({"learning": {"updates": 98_401}}))
@@ -97,7 +97,7 @@ def test_draw_writes_the_table_and_curves_and_fails_in_one_line_on_an_empty_stor
         ["table.md", "table.csv", "learning_curves.png", "learning_curves.pdf"]
     )
     assert "Freeway,0 1,25.50" in (tmp_path / "out" / "table.csv").read_text()
-    (tmp_path / "empty" / "runs").mkdir(parents=True)
+    (tmp_path / "empty" / RUNS).mkdir(parents=True)
     cli = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "atari100k.py"), "draw", str(tmp_path / "empty")],
         capture_output=True,

@@ -18,7 +18,7 @@ from sonic_rgc.results import (
 )
 from sonic_rgc.results.figures import played_windows, pool_curve_points
 from sonic_rgc.results.testing import run_name, write_run, write_sweep
-from sonic_rgc.rundir import RunDir
+from sonic_rgc.rundir import RUNS, RunDir
 
 
 def assert_images(paths: list[Path], stem: Path) -> None:
@@ -39,7 +39,7 @@ def fabricated_sweep(root: Path, curves: bool) -> Path:
         factor = 1.3 if label == "rgc" else 1.0
         test = {"B.Act1": float(100 * factor * rng.lognormal(0, 0.2))}
         write_run(
-            root / "runs" / run_name(split, label, seed),
+            root / RUNS / run_name(split, label, seed),
             curriculum=label,
             seed=seed,
             split=split,
@@ -114,7 +114,7 @@ def test_epopts_late_checkpoints_are_drawn_and_listed_at_their_actual_steps(tmp_
     for split, label, seed in planned:
         step = due[label][seed]
         write_run(
-            tmp_path / "sweep" / "runs" / f"{split}-{label}-s{seed}", curriculum=label.split("-")[0],
+            tmp_path / "sweep" / RUNS / run_name(split, label, seed), curriculum=label.split("-")[0],
             seed=seed, split=split, total_steps=40_000, train={"A.Act1": 1.0, "A.Act2": 1.0},
             test={"B.Act1": 5.0}, curve={step: {"B.Act1": 2.0}},
         )  # fmt: skip

@@ -30,7 +30,7 @@ from sonic_rgc.results.testing import (
     write_run,
     write_sweep,
 )
-from sonic_rgc.rundir import EPISODE_COLUMNS, RunDir
+from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS, RunDir, run_name
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -50,7 +50,7 @@ def write_episodes(run_dir: Path, rows: list[tuple[int, str, float, int]]) -> No
 def fabricated_sweep(root: Path, seeds: int = 4) -> None:
     write_sweep(root, [("toy-split", "joint", s) for s in range(seeds)], total_steps=1_000)
     for s in range(seeds):
-        run_dir = root / "runs" / f"toy-split-joint-s{s}"
+        run_dir = root / RUNS / run_name("toy-split", "joint", s)
         write_run(
             run_dir, seed=s, total_steps=1_000, train={"A.Act1": 100.0 + s, "A.Act2": 300.0 + s},
             test={"B.Act1": 100.0 + s}, curve={500: {"B.Act1": 50.0 + s}}, updates=400,
@@ -90,7 +90,7 @@ def write_eval_episodes(run_dir: Path, level_set: str, returns: dict[str, list[f
 
 def test_episode_noise_variance_is_the_squared_standard_error_of_the_score(tmp_path: Path) -> None:
     fabricated_sweep(tmp_path / "sweep", seeds=1)
-    run_dir = tmp_path / "sweep" / "runs" / "toy-split-joint-s0"
+    run_dir = tmp_path / "sweep" / RUNS / "toy-split-joint-s0"
     run = load_sweep(tmp_path / "sweep").runs[0]
     assert episode_noise_variance(run, "test") is None  # no episodes file
     # level 1: var 50 over 2 episodes -> 25; level 2: no spread; a mean of 2 levels divides by 4
@@ -103,7 +103,7 @@ def test_episode_noise_variance_is_the_squared_standard_error_of_the_score(tmp_p
 def test_agents_without_spread_get_no_episode_share_instead_of_a_division_by_zero(tmp_path: Path) -> None:
     write_sweep(tmp_path / "sweep", [("toy-split", "joint", s) for s in range(2)], total_steps=1_000)
     for s in range(2):
-        run_dir = tmp_path / "sweep" / "runs" / f"toy-split-joint-s{s}"
+        run_dir = tmp_path / "sweep" / RUNS / run_name("toy-split", "joint", s)
         write_run(run_dir, seed=s, train={"A.Act1": 5.0, "A.Act2": 5.0}, test={"B.Act1": 5.0}, updates=400)
         write_episodes(run_dir, [(200, "train", 10.0, 1)])
         write_eval_episodes(run_dir, "test", {"B.Act1": [0.0, 10.0]})

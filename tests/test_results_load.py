@@ -11,7 +11,7 @@ import pytest
 from sonic_rgc.results import NotASweepError, ResultsError, load_sweep
 from sonic_rgc.results.errors import DamagedFilesError
 from sonic_rgc.results.testing import DAMAGED_RUN_FILES, finished_sweep, run_name, write_run, write_sweep
-from sonic_rgc.rundir import RunDir
+from sonic_rgc.rundir import RUNS, RunDir
 
 
 def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> None:
@@ -20,7 +20,7 @@ def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> Non
     write_sweep(
         tmp_path, planned, status={"toy-split-rgc-s1": {"state": "failed", "error": "boom\nValueError: x"}}
     )
-    runs = tmp_path / "runs"
+    runs = tmp_path / RUNS
     write_run(runs / "toy-split-joint-s0", train={"A.Act1": 10, "A.Act2": 20}, test={"B.Act1": 5}, seed=0)
     write_run(runs / "toy-split-joint-s1", train={"A.Act1": 30, "A.Act2": 40}, test={"B.Act1": 7}, seed=1)
     write_run(
@@ -87,7 +87,7 @@ def test_a_plain_folder_of_runs_is_labelled_by_curriculum(tmp_path: Path) -> Non
 def test_learning_curve_points_end_at_the_final_evaluation(tmp_path: Path) -> None:
     write_sweep(tmp_path, [("toy-split", "joint", 0)])
     write_run(
-        tmp_path / "runs" / run_name("toy-split", "joint", 0),
+        tmp_path / RUNS / run_name("toy-split", "joint", 0),
         total_steps=900,
         train={"A.Act1": 1, "A.Act2": 2},
         test={"B.Act1": 30},
@@ -144,7 +144,7 @@ def test_first_seeds_keeps_the_plans_first_seeds_and_counts_the_finished_runs_le
     write_sweep(tmp_path, planned)
     for split, label, seed in planned[:5]:  # seed 7's rgc run has not finished
         write_run(
-            tmp_path / "runs" / run_name(split, label, seed),
+            tmp_path / RUNS / run_name(split, label, seed),
             curriculum=label, seed=seed, train={"A.Act1": 1, "A.Act2": 2}, test={"B.Act1": 3},
         )  # fmt: skip
 

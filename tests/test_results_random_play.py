@@ -9,13 +9,13 @@ import pytest
 from sonic_rgc.results import ResultsError, aggregate, load_sweep
 from sonic_rgc.results.random_play import random_markdown, random_ratios, random_rows, read_random_dir
 from sonic_rgc.results.testing import run_name, write_levels_csv, write_run, write_sweep
-from sonic_rgc.rundir import EvalDir
+from sonic_rgc.rundir import RUNS, EvalDir
 
 
 def joint_sweep(root: Path) -> Path:
     write_sweep(root, [("toy-split", "joint", 0)])
     write_run(
-        root / "runs" / run_name("toy-split", "joint", 0),
+        root / RUNS / run_name("toy-split", "joint", 0),
         train={"A.Act1": 100.0, "A.Act2": 300.0},
         test={"B.Act1": 50.0},
     )

@@ -7,7 +7,7 @@ from pathlib import Path
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.scoreless import scoreless_markdown, scoreless_rows, scoreless_shares
 from sonic_rgc.results.testing import write_scored_sweep
-from sonic_rgc.rundir import EvalDir, RunDir
+from sonic_rgc.rundir import RUNS, EvalDir, RunDir, run_name
 
 HEADER = "level,set,episode,contest_return,length_steps,completed\n"
 
@@ -40,7 +40,7 @@ def test_rows_average_agents_and_count_the_collapsed_ones(tmp_path: Path) -> Non
     }
     for (label, seed), returns in test_returns.items():
         write_episodes(
-            RunDir(sweep / "runs" / f"toy-split-{label}-s{seed}").final_evaluation("test").episodes_csv,
+            RunDir(sweep / RUNS / run_name("toy-split", label, seed)).final_evaluation("test").episodes_csv,
             "test",
             returns,
         )

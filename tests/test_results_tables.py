@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from sonic_rgc.results import MissingRun
 from sonic_rgc.results.tables import missing_markdown
+from sonic_rgc.rundir import run_name
 
 
 def test_runs_not_started_are_grouped_per_cell_with_their_seeds() -> None:
     not_started = [
-        MissingRun(f"s1-rgc-s{seed}", "s1", "rgc", seed, ("the run directory",)) for seed in (0, 1, 2, 5)
+        MissingRun(run_name("s1", "rgc", seed), "s1", "rgc", seed, ("the run directory",))
+        for seed in (0, 1, 2, 5)
     ]
     failed = MissingRun("s1-rgc-s3", "s1", "rgc", 3, ("the run directory",), state="failed", error="boom")
     half = MissingRun("s1-joint-s0", "s1", "joint", 0, ("eval/final-test/levels.csv",))

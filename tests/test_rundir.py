@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import ast
+import itertools
 import json
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 import sonic_rgc
 from sonic_rgc import rundir
@@ -50,6 +53,39 @@ def test_no_file_name_of_a_run_directory_is_spelled_outside_the_layout_module() 
                 if name in FILE_NAMES and (where, name) not in ELSEWHERE:
                     spelled.append(f"{where}:{node.lineno}: {node.value!r}")
     assert spelled == [], "build these paths from sonic_rgc.rundir.RunDir / EvalDir"
+
+
+def _spells_the_runs_folder_or_a_run_name(node: ast.AST) -> bool:
+    """``x / "runs"``, an f-string that starts ``runs/``, or one that builds ``...-s{seed}``."""
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
+        return any(
+            isinstance(side, ast.Constant) and side.value == rundir.RUNS for side in (node.left, node.right)
+        )
+    if isinstance(node, ast.JoinedStr):
+        parts = node.values
+        starts_runs = (
+            bool(parts) and isinstance(parts[0], ast.Constant) and str(parts[0].value).startswith("runs/")
+        )
+        run_name = any(
+            isinstance(part, ast.Constant)
+            and str(part.value).endswith("-s")
+            and isinstance(after, ast.FormattedValue)
+            for part, after in itertools.pairwise(parts)
+        )
+        return starts_runs or run_name
+    return False
+
+
+@pytest.mark.parametrize("tree", ["sonic_rgc", "tests"])
+def test_the_runs_folder_and_the_run_name_formula_are_spelled_only_in_the_layout_module(tree: str) -> None:
+    spelled = []
+    for path in sorted((REPO / tree).rglob("*.py")):
+        if path == Path(rundir.__file__) or path == Path(__file__):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            if _spells_the_runs_folder_or_a_run_name(node):
+                spelled.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert spelled == [], "use sonic_rgc.rundir.RUNS and run_name / controls_agent_name"
 
 
 def test_evaluations_are_named_by_checkpoint_stem_and_level_set(tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ import pytest
 import torch
 
 from sonic_rgc.fsutil import LOCK_FILE
+from sonic_rgc.rundir import RUNS
 from sonic_rgc.sweep.local import launch_local
 from sonic_rgc.sweep.runner import RunResult
 
@@ -102,7 +103,7 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
     status = json.loads((sweep_dir / "status.json").read_text())
     assert status["counts"] == {"done": 2, "failed": 0, "interrupted": 0, "running": 0, "pending": 0}
     for name in names:
-        run_dir = sweep_dir / "runs" / name
+        run_dir = sweep_dir / RUNS / name
         check_done_run(run_dir, 200)
         config = json.loads((run_dir / "config.json").read_text())
         assert config["curriculum"] == name.split("-")[1] and config["seed"] == 0
@@ -114,12 +115,12 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
         assert status["runs"][name]["state"] == "done" and status["runs"][name]["seconds"] > 0
         assert status["runs"][name]["started"], "status.json says when the sweep started the run"
         assert f"{name}: done" in result.stdout
-    logs = {name: (sweep_dir / "runs" / name / "sweep.log").read_text() for name in names}
+    logs = {name: (sweep_dir / RUNS / name / "sweep.log").read_text() for name in names}
 
     again = run(cmd)
     assert again.returncode == 0, again.stdout + again.stderr
     assert again.stdout.count("done (already)") == 2
-    assert {name: (sweep_dir / "runs" / name / "sweep.log").read_text() for name in names} == logs
+    assert {name: (sweep_dir / RUNS / name / "sweep.log").read_text() for name in names} == logs
     assert json.loads((sweep_dir / "status.json").read_text())["runs"] == status["runs"]
 
     changed = run([*cmd[:-2], "--curve-points", "0"])
@@ -129,7 +130,7 @@ def test_a_two_run_sweep_trains_evaluates_and_is_skipped_when_run_again(tmp_path
 
 @pytest.mark.slow
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None:
-    broken = tmp_path / "sweep" / "runs" / "two-rgc-s0"
+    broken = tmp_path / "sweep" / RUNS / "two-rgc-s0"
     broken.mkdir(parents=True)
     (broken / "config.json").write_text("{not json")  # an interrupted run whose config was damaged
     result = run(sweep_args(tmp_path))
@@ -142,14 +143,14 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None
     assert failed["state"] == "failed" and "corrupt" in failed["error"] and "--resume" in failed["error"]
     assert failed["started"]
     assert "corrupt" in (broken / "sweep.log").read_text()
-    check_done_run(tmp_path / "sweep" / "runs" / "two-joint-s0", 200)
+    check_done_run(tmp_path / "sweep" / RUNS / "two-joint-s0", 200)
 
 
 @pytest.mark.slow
 def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
     train_args = f"{TRAIN_ARGS} --checkpoint-interval-steps 100 --keep-checkpoints 1"
     cmd = sweep_args(tmp_path, total_steps=400, train_args=train_args)
-    runs = [tmp_path / "sweep" / "runs" / name for name in ("two-joint-s0", "two-rgc-s0")]
+    runs = [tmp_path / "sweep" / RUNS / name for name in ("two-joint-s0", "two-rgc-s0")]
     proc = subprocess.Popen(
         cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
@@ -206,7 +207,7 @@ def test_a_sweep_resumes_from_its_results_store_alone(tmp_path: Path) -> None:
     joint_only = [arg for arg in sweep_args(tmp_path, "--store", str(store)) if arg != "rgc"]
     first = run(joint_only)
     assert first.returncode == 0, first.stdout + first.stderr
-    stored = store / "runs" / "two-joint-s0"
+    stored = store / RUNS / "two-joint-s0"
     assert json.loads((store / "sweep.json").read_text())["runs"][0]["name"] == "two-joint-s0"
     kept = sorted(str(p.relative_to(stored)) for p in stored.rglob("*") if p.is_file())
     assert kept == [
@@ -224,11 +225,11 @@ def test_a_sweep_resumes_from_its_results_store_alone(tmp_path: Path) -> None:
     assert both.returncode == 0, both.stdout + both.stderr
     assert "two-joint-s0: restored from the store" in both.stdout
     assert "two-joint-s0: done (already)" in both.stdout and "two-rgc-s0: done" in both.stdout
-    restored = tmp_path / "sweep" / "runs" / "two-joint-s0"
+    restored = tmp_path / "sweep" / RUNS / "two-joint-s0"
     assert not (restored / "checkpoints").exists(), "the restored run was not trained again"
     assert (restored / "eval" / "final-test" / "levels.csv").read_text() == results
-    check_done_run(tmp_path / "sweep" / "runs" / "two-rgc-s0", 200)
-    assert (store / "runs" / "two-rgc-s0" / "DONE").exists()
+    check_done_run(tmp_path / "sweep" / RUNS / "two-rgc-s0", 200)
+    assert (store / RUNS / "two-rgc-s0" / "DONE").exists()
     figure = run([sys.executable, str(REPO / "scripts" / "figure2.py"), str(store), "--out-dir",
                   str(tmp_path / "fig")])  # fmt: skip
     assert figure.returncode == 0, figure.stdout + figure.stderr

@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from sonic_rgc.errors import ConfigError
+from sonic_rgc.rundir import RUNS
 from sonic_rgc.sweep import ray_launcher
 
 REPO = Path(__file__).resolve().parents[1]
@@ -117,7 +118,7 @@ def test_a_two_run_sweep_on_a_local_ray_cluster(tmp_path: Path) -> None:
         status["runs"]
     )
     for name in ("two-joint-s0", "two-rgc-s0"):
-        run_dir = sweep_dir / "runs" / name
+        run_dir = sweep_dir / RUNS / name
         assert (run_dir / "DONE").exists()
         final = torch.load(run_dir / "checkpoints" / "final.pt", weights_only=True)
         assert final["counters"]["train_steps"] == 200

@@ -19,6 +19,8 @@ from pathlib import Path
 import psutil
 import pytest
 
+from sonic_rgc.rundir import RUNS
+
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
 TRAIN_ARGS = (
@@ -27,7 +29,7 @@ TRAIN_ARGS = (
     "--log-interval-steps 100 --heatmap-interval-steps 200"
 )
 EVAL_ARGS = "--eval-args=--time-limit-steps 50 --num-envs 1"
-RUNS = ("one-joint-s0", "one-rgc-s0")
+RUN_NAMES = ("one-joint-s0", "one-rgc-s0")
 """The sweep's runs in launch order; one at a time, so the second is queued while the first runs."""
 
 
@@ -124,7 +126,7 @@ def interrupted_sweep(tmp_path: Path, signum: int, during: str) -> tuple[subproc
     sweep_dir = tmp_path / "sweep"
     proc = start(sweep_command(tmp_path))
     try:
-        wait_until(lambda: training(sweep_dir / "runs" / during), proc, 240, f"training of {during}")
+        wait_until(lambda: training(sweep_dir / RUNS / during), proc, 240, f"training of {during}")
         processes = family(proc.pid)
         assert len(processes) >= 4, "the sweep, its trainer, the fork server and an env worker"
         groups = groups_of(processes)
@@ -151,9 +153,9 @@ def check_resumes(tmp_path: Path, interrupted: str) -> None:
     assert again.returncode == 0, again.stdout + again.stderr
     status = json.loads((sweep_dir / "status.json").read_text())
     assert status["counts"] == {"done": 2, "failed": 0, "interrupted": 0, "running": 0, "pending": 0}
-    for name in RUNS:
-        assert (store / "runs" / name / "DONE").is_file() and (sweep_dir / "runs" / name / "DONE").is_file()
-    log = (sweep_dir / "runs" / interrupted / "sweep.log").read_text()
+    for name in RUN_NAMES:
+        assert (store / RUNS / name / "DONE").is_file() and (sweep_dir / RUNS / name / "DONE").is_file()
+    log = (sweep_dir / RUNS / interrupted / "sweep.log").read_text()
     assert "[sweep] interrupted (SIG" in log
     assert "--resume" in [line for line in log.splitlines() if "sonic_rgc.cli.train" in line][-1]
 
@@ -161,7 +163,7 @@ def check_resumes(tmp_path: Path, interrupted: str) -> None:
 @pytest.mark.slow
 def test_sigint_stops_the_running_run_launches_no_queued_one_and_the_command_resumes(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
-    proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGINT, during=RUNS[0])
+    proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGINT, during=RUN_NAMES[0])
     assert proc.returncode == 130, stderr
     assert seconds < 15, f"took {seconds:.1f} s to stop"
     assert stderr.splitlines() == [
@@ -170,16 +172,16 @@ def test_sigint_stops_the_running_run_launches_no_queued_one_and_the_command_res
     ]
     status = json.loads((sweep_dir / "status.json").read_text())
     assert status["counts"] == {"done": 0, "failed": 0, "interrupted": 1, "running": 0, "pending": 1}
-    assert status["runs"][RUNS[0]]["error"] == "interrupted (SIGINT); run the sweep again to resume it"
-    assert not (sweep_dir / "runs" / RUNS[1]).exists(), "the queued run was launched"
-    assert not (tmp_path / "store" / "runs" / RUNS[0]).exists()
-    check_resumes(tmp_path, RUNS[0])
+    assert status["runs"][RUN_NAMES[0]]["error"] == "interrupted (SIGINT); run the sweep again to resume it"
+    assert not (sweep_dir / RUNS / RUN_NAMES[1]).exists(), "the queued run was launched"
+    assert not (tmp_path / "store" / RUNS / RUN_NAMES[0]).exists()
+    check_resumes(tmp_path, RUN_NAMES[0])
 
 
 @pytest.mark.slow
 def test_sigterm_stops_the_sweep_keeping_the_run_it_finished_and_the_command_resumes(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
-    proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGTERM, during=RUNS[1])
+    proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGTERM, during=RUN_NAMES[1])
     assert proc.returncode == 143, stderr
     assert seconds < 15, f"took {seconds:.1f} s to stop"
     assert stderr.splitlines() == [
@@ -188,16 +190,16 @@ def test_sigterm_stops_the_sweep_keeping_the_run_it_finished_and_the_command_res
     ]
     status = json.loads((sweep_dir / "status.json").read_text())
     assert status["counts"] == {"done": 1, "failed": 0, "interrupted": 1, "running": 0, "pending": 0}
-    assert state(sweep_dir, RUNS[0]) == "done" and state(sweep_dir, RUNS[1]) == "interrupted"
-    assert (tmp_path / "store" / "runs" / RUNS[0] / "DONE").is_file(), "the finished run was not exported"
-    check_resumes(tmp_path, RUNS[1])
+    assert state(sweep_dir, RUN_NAMES[0]) == "done" and state(sweep_dir, RUN_NAMES[1]) == "interrupted"
+    assert (tmp_path / "store" / RUNS / RUN_NAMES[0] / "DONE").is_file(), "the finished run was not exported"
+    check_resumes(tmp_path, RUN_NAMES[1])
 
 
 @pytest.mark.slow
 def test_a_sweep_killed_outright_takes_its_trainer_and_env_workers_with_it(tmp_path: Path) -> None:
     """SIGKILL (or the OOM killer) leaves the driver no say: the parent-death signal ends its trainer,
     whose env workers, fork server and resource tracker follow."""
-    proc, _, _ = interrupted_sweep(tmp_path, signal.SIGKILL, during=RUNS[0])
+    proc, _, _ = interrupted_sweep(tmp_path, signal.SIGKILL, during=RUN_NAMES[0])
     assert proc.returncode == -signal.SIGKILL
 
 

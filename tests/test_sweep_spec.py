@@ -12,7 +12,7 @@ import pytest
 
 from sonic_rgc.errors import ConfigError
 from sonic_rgc.results.testing import write_run
-from sonic_rgc.rundir import EPISODE_COLUMNS
+from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS
 from sonic_rgc.sweep.driver import run_sweep, torch_threads
 from sonic_rgc.sweep.runner import RunLog, RunTask, eval_command, train_command
 from sonic_rgc.sweep.spec import (
@@ -250,7 +250,7 @@ def test_commands_and_thread_counts(tmp_path: Path) -> None:
     with_threads = build_plan(config(tmp_path, train_args="--torch-threads=2", max_parallel=2))
     assert torch_threads(config(tmp_path, max_parallel=2), with_threads) is None
     task = RunTask(tmp_path / "sweep", plan, plan.runs[0], torch_threads=1)
-    root = str(tmp_path / "sweep" / "runs" / "sonic1-split1-rgc-epsilon0.1-s0")
+    root = str(tmp_path / "sweep" / RUNS / "sonic1-split1-rgc-epsilon0.1-s0")
     fresh = train_command(task, DiskState.NEW)
     assert fresh[1:3] == ["-m", "sonic_rgc.cli.train"]
     assert fresh[3:] == [

@@ -15,7 +15,7 @@ import pytest
 
 from sonic_rgc.errors import ConfigError, LockedError, PathError
 from sonic_rgc.results.testing import write_run
-from sonic_rgc.rundir import EPISODE_COLUMNS
+from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS
 from sonic_rgc.sweep import driver
 from sonic_rgc.sweep.spec import RunSpec, SweepConfig, SweepPlan, build_plan, read_plan
 from sonic_rgc.sweep.store import ResultsStore
@@ -236,7 +236,7 @@ def test_a_truncated_file_is_not_restored(tmp_path: Path) -> None:
     episodes.write_bytes(whole[:-7])  # cut mid-row: seen without a manifest too
     line = restore(store, tmp_path / "sweep", plan)
     assert line is not None and "episodes.csv is cut short" in line and "trained again" in line
-    assert not (tmp_path / "sweep" / "runs" / "tiny-joint-s0" / "DONE").exists()
+    assert not (tmp_path / "sweep" / RUNS / "tiny-joint-s0" / "DONE").exists()
 
 
 def test_a_run_missing_its_metadata_episodes_or_levels_is_not_restored(tmp_path: Path) -> None:
@@ -265,7 +265,7 @@ def test_an_old_store_restores_unverified_and_the_upgrade_seals_it(tmp_path: Pat
     assert line is not None and "restored from the store" in line and "unverified" in line
     assert (
         "sonic_rgc.sweep.upgrade" in line
-        and (tmp_path / "sweep" / "runs" / "tiny-joint-s0" / "DONE").exists()
+        and (tmp_path / "sweep" / RUNS / "tiny-joint-s0" / "DONE").exists()
     )
     lines, failed = upgrade(store.root)
     assert failed == 0 and "1 runs sealed now" in lines[-1]
@@ -289,8 +289,8 @@ def test_links_inside_a_store_are_refused_and_nothing_is_written_through_them(tm
     finished_run(tmp_path / "sweep", plan)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    (store.root / "runs").mkdir(parents=True)
-    (store.root / "runs" / "tiny-joint-s0").symlink_to(elsewhere)
+    (store.root / RUNS).mkdir(parents=True)
+    (store.root / RUNS / "tiny-joint-s0").symlink_to(elsewhere)
     with store.lock():
         with pytest.raises(PathError, match=r"runs/tiny-joint-s0 is a symbolic link") as exc:
             store.export(tmp_path / "sweep", plan.runs[0], plan)
@@ -311,7 +311,7 @@ def test_a_linked_file_in_a_stored_run_is_not_read(tmp_path: Path) -> None:
     levels.symlink_to(secret)
     line = restore(store, tmp_path / "sweep", plan)
     assert line is not None and "eval/final-test/levels.csv is a symbolic link" in line
-    assert not (tmp_path / "sweep" / "runs" / "tiny-joint-s0" / "eval" / "final-test" / "levels.csv").exists()
+    assert not (tmp_path / "sweep" / RUNS / "tiny-joint-s0" / "eval" / "final-test" / "levels.csv").exists()
 
 
 def test_restore_over_a_folder_with_foreign_files_is_refused_and_deletes_nothing(tmp_path: Path) -> None:
@@ -332,7 +332,7 @@ def test_a_local_run_folder_that_is_a_link_is_a_one_line_error(tmp_path: Path) -
     store = exported(tmp_path, plan)
     target = tmp_path / "target"
     target.mkdir()
-    (tmp_path / "sweep" / "runs").mkdir(parents=True)
+    (tmp_path / "sweep" / RUNS).mkdir(parents=True)
     plan.runs[0].root(tmp_path / "sweep").symlink_to(target)
     with pytest.raises(PathError, match="is a symbolic link") as exc:
         restore(store, tmp_path / "sweep", plan)
@@ -357,7 +357,7 @@ def test_a_second_writer_is_refused_naming_the_first(tmp_path: Path) -> None:
     finally:
         holder.communicate("")
     assert (store.root / "sweep.json").read_text() == before, "the plan was not rewritten"
-    assert not (tmp_path / "sweep" / "runs").exists(), "nothing restored or trained"
+    assert not (tmp_path / "sweep" / RUNS).exists(), "nothing restored or trained"
 
 
 def test_run_names_that_leave_the_store_are_refused_where_they_are_read(tmp_path: Path) -> None:
@@ -391,7 +391,7 @@ def test_an_interrupted_export_is_named_and_its_temporary_files_removed(tmp_path
         "runs/tiny-joint-s0/eval/final-test/.episodes.json.k3j2x9.tmp); removed its temporary files: the "
         "stored copy is used only if it checks out whole, and a finished run is exported again"
     ]
-    assert not leftover.exists() and not (tmp_path / "sweep" / "runs" / "tiny-joint-s0").exists()
+    assert not leftover.exists() and not (tmp_path / "sweep" / RUNS / "tiny-joint-s0").exists()
     with store.lock():
         assert store.export(tmp_path / "old", spec, plan)
         assert store.prepare(tmp_path / "sweep", plan) == [

@@ -45,7 +45,7 @@ from sonic_rgc.fsutil import atomic_write_text, ensure_dir
 from sonic_rgc.results.errors import NoResultsError, ResultsError, damaged
 from sonic_rgc.results.figures import mean_band, save_figure
 from sonic_rgc.results.load import Damages, read_json_object, read_text
-from sonic_rgc.rundir import CONTROLS_EVALUATION, ControlsRunDir
+from sonic_rgc.rundir import CONTROLS_EVALUATION, RUNS, ControlsRunDir
 from sonic_rgc.seeding import derived_rng
 
 FIGURES: dict[str, str] = {"pendulum": "figure3", "cartpole": "figure4", "ball": "figure5"}
@@ -277,7 +277,7 @@ def load_scores(store: Path, task: str) -> TaskScores:
     """
     variables, grid = grid_settings(task)
     store = Path(store)
-    root = store / "runs" / task
+    root = store / RUNS / task
     command = RUN_COMMAND.format(task=task)
     if not root.is_dir():
         if not store.exists():

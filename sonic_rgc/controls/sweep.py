@@ -46,7 +46,7 @@ from sonic_rgc.errors import (
     check_positive_int,
 )
 from sonic_rgc.fsutil import DirLock, atomic_write_with, ensure_dir
-from sonic_rgc.rundir import ControlsRunDir
+from sonic_rgc.rundir import RUNS, ControlsRunDir, controls_agent_name
 from sonic_rgc.sweep.local import launch_local
 from sonic_rgc.sweep.manifest import (
     MANIFESTS,
@@ -136,12 +136,12 @@ class AgentJob:
 
 def agent_name(config: ControlsConfig) -> str:
     """``<task>/<method>/seed<NN>``: the agent's folder under ``runs/`` (and its manifest's name)."""
-    return f"{config.task}/{config.method}/seed{config.seed:02d}"
+    return controls_agent_name(config.task, config.method, config.seed)
 
 
 def run_folder(root: Path, config: ControlsConfig) -> Path:
     """``root/runs/<task>/<method>/seed<NN>``: an agent's folder in a work dir or a store."""
-    return Path(root) / "runs" / agent_name(config)
+    return Path(root) / RUNS / agent_name(config)
 
 
 def plan(sweep: ControlsSweepConfig) -> list[AgentJob]:
@@ -238,7 +238,7 @@ def store_run(job: AgentJob) -> None:
     files = _read_agent(job.work, f"agent {job.name} in {job.work}")
     what = f"results store {job.store}"
     for name, data in files.items():
-        path = check_no_link(job.store, f"runs/{job.name}/{name}", what)
+        path = check_no_link(job.store, f"{RUNS}/{job.name}/{name}", what)
         ensure_dir(path.parent, what)
         atomic_write_with(path, lambda out, data=data: out.write(data))
     check_no_link(job.store, f"{MANIFESTS}/{job.name}.json", what)
@@ -249,7 +249,7 @@ def clean_store(store: Path) -> list[str]:
     """Before a sweep writes the store (under its lock): refuse links in it, and remove the temporary
     files an interrupted copy left, one line per agent (or folder) they were found in."""
     refuse_links(store, f"results store {store}")
-    removed = [*remove_partial_writes(Path(store) / "runs"), *remove_partial_writes(Path(store) / MANIFESTS)]
+    removed = [*remove_partial_writes(Path(store) / RUNS), *remove_partial_writes(Path(store) / MANIFESTS)]
     folders = sorted({path.parent.relative_to(store).as_posix() for path in removed})
     return [
         f"[controls] {folder}: a copy into the store was interrupted; removed its temporary files (the "
@@ -267,7 +267,7 @@ def upgrade_store(store: Path) -> tuple[list[str], int]:
     with DirLock(root, "results store"):
         lines = clean_store(root)
         counts, failed = {"sealed": 0, "verified": 0, "unfinished": 0}, 0
-        for folder in sorted((root / "runs").glob("*/*/seed*")):
+        for folder in sorted((root / RUNS).glob("*/*/seed*")):
             try:
                 config = ControlsConfig.from_dict(json.loads(read_plain(folder, _NAMES.config.name, "agent")))
                 job = AgentJob(config, folder, root)

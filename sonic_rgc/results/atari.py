@@ -24,9 +24,8 @@ from sonic_rgc.fsutil import atomic_write_text
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, save_figure
 from sonic_rgc.results.load import read_rows
-from sonic_rgc.rundir import EPISODE_COLUMNS, EVAL_LEVEL_COLUMNS, RunDir
+from sonic_rgc.rundir import EPISODE_COLUMNS, EVAL_LEVEL_COLUMNS, RUNS, RunDir
 
-RUNS = "runs"
 BASELINES_CSV = "baselines.csv"
 BASELINE_COLUMNS = ("game", "policy", "episodes", "mean_score", "std_score", "min_score", "max_score")
 

@@ -25,7 +25,7 @@ from sonic_rgc.errors import LevelError
 from sonic_rgc.fsutil import os_reason
 from sonic_rgc.levels import SPLIT_COLUMNS, bare_game, read_split_rows
 from sonic_rgc.results.errors import DamagedFilesError, NotASweepError, ResultsError, damaged
-from sonic_rgc.rundir import CONFIG, CURVE_LEVEL_SET, FINAL_LEVEL_SETS, RunDir
+from sonic_rgc.rundir import CONFIG, CURVE_LEVEL_SET, FINAL_LEVEL_SETS, RUNS, RunDir
 
 _T = TypeVar("_T")
 _R = TypeVar("_R")
@@ -520,10 +520,10 @@ def _load_planned(root: Path, first_seeds: int | None) -> SweepResults:
             ) from None
         seed = entry.get("seed")
         if chosen is not None and seed not in chosen[0]:
-            finished_left_out += RunDir(root / "runs" / name).is_done()
+            finished_left_out += RunDir(root / RUNS / name).is_done()
             continue
         outcome = damages.attempt(
-            partial(read_run, name=name, split=split, label=label, seed=seed), root / "runs" / name
+            partial(read_run, name=name, split=split, label=label, seed=seed), root / RUNS / name
         )
         if outcome is None:
             continue

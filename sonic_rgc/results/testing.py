@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from sonic_rgc.fsutil import atomic_open, atomic_write_json, atomic_write_text
-from sonic_rgc.rundir import CURRICULUM_COLUMNS, CURVE_LEVEL_SET, EVAL_LEVEL_COLUMNS, RunDir
+from sonic_rgc.rundir import CURRICULUM_COLUMNS, CURVE_LEVEL_SET, EVAL_LEVEL_COLUMNS, RUNS, RunDir, run_name
 
 GAME = "SonicTheHedgehog-Genesis-v0"
 """The game of fabricated levels."""
@@ -85,11 +85,6 @@ def write_run(
     return run_dir
 
 
-def run_name(split: str, label: str, seed: int) -> str:
-    """The sweep's run name: ``<split-stem>-<label>-s<seed>``."""
-    return f"{split}-{label}-s{seed}"
-
-
 def write_sweep(
     root: Path,
     planned: Sequence[tuple[str, str, int]],
@@ -144,7 +139,7 @@ def write_scored_sweep(
     for split, label, seed in planned:
         train, test = scores(split, label, seed)
         write_run(
-            root / "runs" / run_name(split, label, seed),
+            root / RUNS / run_name(split, label, seed),
             curriculum=label.split("-")[0], seed=seed, split=split, train=train, test=test,
         )  # fmt: skip
     return root
@@ -155,7 +150,7 @@ def finished_sweep(root: Path, seeds: int = 2) -> list[Path]:
     write_sweep(root, [("toy-split", "joint", seed) for seed in range(seeds)])
     return [
         write_run(
-            root / "runs" / run_name("toy-split", "joint", seed),
+            root / RUNS / run_name("toy-split", "joint", seed),
             seed=seed,
             updates=100,
             train={"A.Act1": 1, "A.Act2": 2},

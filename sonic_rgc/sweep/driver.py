@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from sonic_rgc.errors import SonicRgcError
 from sonic_rgc.fsutil import DirLock, ensure_dir
-from sonic_rgc.rundir import RunDir
+from sonic_rgc.rundir import RUNS, RunDir
 from sonic_rgc.sweep.runner import RunResult, RunTask, Stop, execute_run, train_command
 from sonic_rgc.sweep.spec import SweepConfig, SweepPlan, build_plan, read_plan, reconcile, write_plan
 from sonic_rgc.sweep.status import DiskState, StatusFile, disk_state
@@ -105,7 +105,7 @@ def _run_locked(
     config: SweepConfig, sweep_dir: Path, plan: SweepPlan, store: ResultsStore | None, stop: Stop
 ) -> SweepOutcome:
     tasks = make_tasks(config, sweep_dir, plan)
-    ensure_dir(sweep_dir / "runs", "sweep directory")
+    ensure_dir(sweep_dir / RUNS, "sweep directory")
     write_plan(sweep_dir, plan)
     if store is not None:
         for line in store.prepare(sweep_dir, plan):  # saves the plan, restores what it holds

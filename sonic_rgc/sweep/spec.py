@@ -21,6 +21,7 @@ from sonic_rgc.curricula.registry import CURRICULA, make_options
 from sonic_rgc.errors import ConfigError, PathError, SonicRgcError, check_number, check_positive_int
 from sonic_rgc.fsutil import atomic_write_json, os_reason
 from sonic_rgc.levels import load_split
+from sonic_rgc.rundir import RUNS, run_name
 
 Launcher = Literal["local", "ray"]
 
@@ -231,7 +232,7 @@ class RunSpec:
 
     def root(self, sweep_dir: Path) -> Path:
         """The run's directory in ``sweep_dir``: ``runs/<name>``."""
-        return Path(sweep_dir) / "runs" / self.name
+        return Path(sweep_dir) / RUNS / self.name
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -344,7 +345,7 @@ def build_plan(config: SweepConfig) -> SweepPlan:
     curricula = [parse_curriculum(spec) for spec in config.curricula]
 
     runs = [
-        RunSpec(f"{stem}-{cur.label}-s{seed}", split, cur.name, cur.options, cur.label, seed)
+        RunSpec(run_name(stem, cur.label, seed), split, cur.name, cur.options, cur.label, seed)
         for split, stem in splits
         for cur in curricula
         for seed in seeds

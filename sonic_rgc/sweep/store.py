@@ -42,6 +42,7 @@ from sonic_rgc.rundir import (
     EVAL_LEVEL_COLUMNS,
     EVAL_LEVELS_CSV,
     EVAL_LEVELS_JSON,
+    RUNS,
     SWEEP_LOG,
     EvalDir,
     RunDir,
@@ -64,9 +65,6 @@ from sonic_rgc.sweep.manifest import (
     write_manifest,
 )
 from sonic_rgc.sweep.spec import SWEEP_JSON, RunSpec, SweepPlan, merge_plans, read_plan, write_plan
-
-RUNS = "runs"
-"""The store's folder of runs, as in a sweep directory."""
 
 _LAYOUT = RunDir(Path())
 """A run directory's file names, relative to its folder."""

@@ -18,8 +18,9 @@ from typing import Annotated
 import tyro
 
 from sonic_rgc.errors import PathError
+from sonic_rgc.rundir import RUNS
 from sonic_rgc.sweep.spec import SWEEP_JSON
-from sonic_rgc.sweep.store import RUNS, ResultsStore
+from sonic_rgc.sweep.store import ResultsStore
 
 
 def upgrade(store: Path) -> tuple[list[str], int]:

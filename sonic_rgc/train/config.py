@@ -13,6 +13,7 @@ from sonic_rgc.envs import EnvOptions, action_count
 from sonic_rgc.envs.wrappers import WarpFrame
 from sonic_rgc.errors import ConfigError, check_choice, check_non_negative_int, check_positive_int
 from sonic_rgc.levels import Split, load_split
+from sonic_rgc.rundir import RUNS, run_name
 
 FRAME_SIZE = WarpFrame.SIZE
 """Height and width of every observation frame."""
@@ -143,6 +144,6 @@ def learner_threads(requested: int) -> int:
     return requested if requested > 0 else max(1, (os.cpu_count() or 2) // 2)
 
 
-def default_run_dir(config: TrainConfig, root: Path = Path("runs")) -> Path:
+def default_run_dir(config: TrainConfig, root: Path = Path(RUNS)) -> Path:
     """``runs/<split>-<curriculum>-s<seed>``: the run directory when none is given."""
-    return root / f"{Path(config.split).stem}-{config.curriculum}-s{config.seed}"
+    return root / run_name(Path(config.split).stem, config.curriculum, config.seed)
