@@ -84,6 +84,12 @@ _PER_SLOT_DTYPES = {
 class ReplayBuffer:
     """Proportional prioritized (or uniform) n-step replay over single stored frames."""
 
+    @staticmethod
+    def min_capacity(stack: int, n_step: int) -> int:
+        """The fewest slots a replay of ``stack`` frames and ``n_step`` returns can hold: room for two
+        windows of a stack's history and an n-step lookahead."""
+        return 2 * (stack + n_step)
+
     def __init__(
         self,
         capacity: int,
@@ -106,7 +112,7 @@ class ReplayBuffer:
             raise RainbowError(f"obs_shape must be (stack, height, width), got {obs_shape}")
         if n_step <= 0:
             raise RainbowError(f"n_step must be positive, got {n_step}")
-        minimum = 2 * (obs_shape[0] + n_step)
+        minimum = self.min_capacity(obs_shape[0], n_step)
         if capacity < minimum:
             raise RainbowError(
                 f"replay capacity must be at least {minimum} slots for stack {obs_shape[0]} and "

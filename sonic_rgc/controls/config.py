@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from sonic_rgc.controls import settings
 from sonic_rgc.controls.ddpg import DDPGConfig
@@ -17,7 +17,7 @@ from sonic_rgc.curricula import EPOptOptions, PLROptions, RgCOptions, TaskSpace,
 from sonic_rgc.errors import ConfigError, check_choice, check_non_negative_int, check_positive_int
 
 Method = Literal["joint", "epopt", "rgc", "plr", "tscl", "oracle"]
-METHODS: tuple[str, ...] = ("joint", "epopt", "rgc", "plr", "tscl", "oracle")
+METHODS: tuple[str, ...] = get_args(Method)
 """The methods, in the figures' order: the curricula by registry name, and the oracle (Joint sampling
 over the one setting of ``settings.ORACLE_TASKS``)."""
 

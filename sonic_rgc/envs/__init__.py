@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 import gymnasium as gym
 from gymnasium.wrappers import TimeLimit
@@ -38,8 +38,10 @@ from sonic_rgc.errors import (
 )
 from sonic_rgc.levels import Level, is_ale_game
 
-BACKENDS = ("retro", "synthetic", "ale")
-SONIC_BACKENDS = ("retro", "synthetic")
+BackendName = Literal["retro", "synthetic", "ale"]
+"""The environment backends: the real Sonic emulator, the synthetic stand-in, the Atari games."""
+BACKENDS: tuple[str, ...] = get_args(BackendName)
+SONIC_BACKENDS = BACKENDS[:2]
 """The backends that play Sonic (real or synthetic) under the contest's preprocessing."""
 
 
@@ -265,6 +267,7 @@ __all__ = [
     "BACKENDS",
     "NUM_ACTIONS",
     "SONIC_BACKENDS",
+    "BackendName",
     "EnvFactory",
     "EnvOptions",
     "action_count",

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from rainbow.config import RainbowConfig, get_preset
-from sonic_rgc.envs import EnvOptions, action_count
+from sonic_rgc.envs import BackendName, EnvOptions, action_count
 from sonic_rgc.envs.wrappers import WarpFrame
 from sonic_rgc.errors import ConfigError, check_choice, check_non_negative_int, check_positive_int
 from sonic_rgc.levels import Split, load_split
@@ -18,7 +18,8 @@ from sonic_rgc.rundir import RUNS, run_name
 FRAME_SIZE = WarpFrame.SIZE
 """Height and width of every observation frame."""
 
-Backend = Literal["auto", "retro", "synthetic", "ale"]
+Backend = Literal["auto", BackendName]
+"""A run's backend: one of ``sonic_rgc.envs.BACKENDS``, or ``auto`` (chosen from the split's games)."""
 
 
 POLICIES = ("greedy", "noisy")

@@ -20,7 +20,7 @@ def episode_score(agent: RainbowAgent, episode: StagedEpisode, kind: str) -> flo
     config = agent.config
     stack, n_step = agent.obs_shape[0], config.n_step
     scratch = ReplayBuffer(
-        max(len(episode) + (stack + 1) * episode.learner_episodes, 2 * (stack + n_step)),
+        max(len(episode) + (stack + 1) * episode.learner_episodes, ReplayBuffer.min_capacity(stack, n_step)),
         agent.obs_shape,
         n_step=n_step,
         gamma=config.gamma,
