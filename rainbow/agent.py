@@ -1,4 +1,4 @@
-"""The Rainbow agent: batched acting, the learn step, its schedule, and exact checkpoints."""
+"""The Rainbow agent: batched acting, the update, its schedule, and exact checkpoints."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ class DeviceBatch:
 
 @dataclass(frozen=True)
 class LearnTerms:
-    """What one learn step's loss computation yields for a batch of B transitions."""
+    """What one update's loss computation yields for a batch of B transitions."""
 
     losses: torch.Tensor
     """[B] per-transition loss (C51: cross-entropy of the projected target against the prediction;
@@ -346,7 +346,7 @@ class RainbowAgent:
         return LearnTerms(losses, td_abs, td_abs, q.detach().mean(), {})
 
     def transition_errors(self, batch: ReplayBatch, kind: str = "kl", chunk: int = 256) -> np.ndarray:
-        """[B] each transition's error under the learn step's own target, with the current networks at
+        """[B] each transition's error under the update's own target, with the current networks at
         their mean weights and no gradient: ``"kl"``, KL(projected target || prediction), the C51
         priority; or ``"td_abs"``, |expected n-step target - expected Q|. A measure of how much the
         agent still has to learn from these transitions (PLR's learning potential)."""

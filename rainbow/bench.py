@@ -1,6 +1,6 @@
 """Learner benchmark: ``python scripts/bench.py rainbow [--iters N]``.
 
-Prints, for the contest network at batch 32: updates/s of the full learn step (noisy layers, PER
+Prints, for the contest network at batch 32: updates/s of the full update (noisy layers, PER
 sample, C51 projection, priority update) beside a plain eager PyTorch reference of the same update
 without noisy layers and without replay (kept below), the replay's sample + priority-update time and
 its share of the update, the achieved GFLOP/s against fp32 and bf16 matrix products (up to 2048^3)
@@ -228,7 +228,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{plain_flops / 1e9:.2f} GFLOP/update, {plain_flops / plain_s / 1e9:.0f} GFLOP/s"
     )
     print(
-        f"full learn step (contest, defaults):         {1 / learn_s:6.1f} updates/s "
+        f"full update (contest, defaults):             {1 / learn_s:6.1f} updates/s "
         f"({learn_s * 1e3:.1f} ms), "
         f"{learn_flops / 1e9:.2f} GFLOP/update, {learn_flops / learn_s / 1e9:.0f} GFLOP/s "
         f"({learn_flops / learn_s / 1e9 / fp32_peak:.0%} of fp32 matmul), "
@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> None:
     for name, variant_s in zip(switches, timings[1:], strict=True):
         print(
             f"  switch {name:<17} {1 / variant_s:6.1f} updates/s ({variant_s * 1e3:.1f} ms), "
-            f"{timings[0] / variant_s:.2f}x the default learn step timed alongside"
+            f"{timings[0] / variant_s:.2f}x the default update timed alongside"
         )
 
     for mode in compile_modes:
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
     cpu_flops = flops_of(cpu_agent.learn)
     per_step = cpu_s / get_preset("cpu").update_period_steps
     print(
-        f"cpu preset learn step: {1 / cpu_s:.1f} updates/s ({cpu_s * 1e3:.1f} ms, "
+        f"cpu preset update: {1 / cpu_s:.1f} updates/s ({cpu_s * 1e3:.1f} ms, "
         f"{cpu_flops / 1e9:.2f} GFLOP); "
         f"learning costs {per_step * 1e3:.1f} ms per agent step (one update every "
         f"{get_preset('cpu').update_period_steps} steps)"

@@ -87,7 +87,7 @@ class RainbowConfig:
     adam_eps: float = 1.5e-4
     """Adam epsilon."""
     batch_size: int = 32
-    """Transitions per learn step."""
+    """Transitions per update."""
     max_grad_norm: float | None = None
     """Clip the global gradient norm to this value; None disables clipping (the contest baseline did
     not clip)."""
@@ -102,7 +102,7 @@ class RainbowConfig:
     varied data. False acts with the untrained network from the start, as the contest's Rainbow
     did; its near-constant choice can keep a short run from ever seeing a reward."""
     update_period_steps: int = 1
-    """One learn step every this many training agent steps after learning starts (1 = one update per
+    """One update every this many training agent steps after learning starts (1 = one update per
     agent step). Updates that fall due while the replay holds less than a batch are owed and made up
     as soon as it holds one."""
     target_update_steps: int = 8_192
@@ -126,12 +126,12 @@ class RainbowConfig:
 
     # --- performance ---------------------------------------------------------------------------
     channels_last: bool = True
-    """Run the convolutions in channels-last memory format (on by default: faster learn steps on this
+    """Run the convolutions in channels-last memory format (on by default: faster updates on this
     project's CPUs at equal learning, measured in docs/architecture.md, "Speed")."""
     amp_bf16: bool = False
     """bfloat16 autocast for the forward passes on CPU and CUDA; the loss stays in fp32. Off by
     default: it pays only where the hardware multiplies bf16 natively (AMX, AVX512-BF16, tensor
-    cores); on a CPU without it the learn step runs at half speed (docs/architecture.md, "Speed")."""
+    cores); on a CPU without it the update runs at half speed (docs/architecture.md, "Speed")."""
 
     def __post_init__(self) -> None:
         self.validate()

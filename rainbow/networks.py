@@ -1,7 +1,7 @@
 """Rainbow's networks: factorised-Gaussian NoisyLinear, the Nature CNN encoder, the dueling C51 head.
 
 Noise schedule: a NoisyLinear keeps its current noise sample until ``reset_noise`` is called; the
-agent calls it before every learn step (online and target networks) and every
+agent calls it before every update (online and target networks) and every
 ``noise_resample_period_steps`` act() calls (online network). In eval mode the layers use their mean
 weights only, so greedy acting is deterministic.
 """
@@ -20,7 +20,7 @@ from rainbow.config import RainbowConfig
 def weight_first_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     """``x @ weight.T`` for x [B, in], computed as ``(weight @ x.T).T`` (a transposed view, [B, out]).
 
-    The same product with the weight as the left operand: at the learn step's shapes (a batch of 32
+    The same product with the weight as the left operand: at the update's shapes (a batch of 32
     against a 512 x 3136 weight) it uses a second thread where ``F.linear``'s small-batch product
     barely does, and runs about twice as fast (measured in docs/architecture.md, "Speed").
     """
@@ -78,7 +78,7 @@ def _conv_stack(in_channels: int, layers: tuple[tuple[int, int, int], ...]) -> n
 def scale_frames(frames: torch.Tensor) -> torch.Tensor:
     """uint8 frames -> float32 in [0, 1], keeping the memory format (one new tensor, scaled in place).
 
-    The learn step scales each batch once and feeds it to every network that reads it (the online and
+    The update scales each batch once and feeds it to every network that reads it (the online and
     target networks both read the bootstrap frames), instead of converting it once per forward pass.
     """
     return frames.float().mul_(1.0 / 255.0)

@@ -249,29 +249,29 @@ def run_episodes(
     again: collections.deque[tuple[Level, str, int]] = collections.deque()
     results: list[EpisodeResult] = []
     frames: dict[str, list[np.ndarray]] = {}
-    slots: list[tuple[Level, str, int] | None] = [None] * num_envs
+    lanes: list[tuple[Level, str, int] | None] = [None] * num_envs
     obs: dict[int, np.ndarray] = {}
     recording: dict[int, str] = {}
     with EnvWorkers(factory, num_envs, seed) as workers:
         while True:
             assignments = {}
             for i in range(num_envs):
-                if slots[i] is None:
+                if lanes[i] is None:
                     job = again.popleft() if again else next(pending, None)
                     if job is None:
                         break
-                    slots[i] = job
+                    lanes[i] = job
                     assignments[i] = job[0]
-            if not any(s is not None for s in slots):
+            if not any(lane is not None for lane in lanes):
                 break
             if assignments:
                 obs.update(workers.reset(assignments))
                 for i in assignments:
-                    name = str(slots[i][0])
-                    if record_first and slots[i][2] == 0:
+                    name = str(lanes[i][0])
+                    if record_first and lanes[i][2] == 0:
                         recording[i] = name
                         frames[name] = [obs[i][-1].copy()]
-            busy = [i for i in range(num_envs) if slots[i] is not None]
+            busy = [i for i in range(num_envs) if lanes[i] is not None]
             if random_actions is not None:
                 actions = random_actions.integers(agent.num_actions, size=len(busy))
             else:
@@ -280,15 +280,15 @@ def run_episodes(
             for i in busy:
                 result = step[i]
                 if result.failed:
-                    again.appendleft(slots[i])
-                    slots[i] = None
+                    again.appendleft(lanes[i])
+                    lanes[i] = None
                     recording.pop(i, None)
                     continue
                 obs[i] = result.obs
                 if i in recording:
                     frames[recording[i]].append(result.obs[-1].copy())
                 if result.done:
-                    level, set_name, index = slots[i]
+                    level, set_name, index = lanes[i]
                     stats = result.info.get("episode", {})
                     results.append(
                         EpisodeResult(
@@ -300,7 +300,7 @@ def run_episodes(
                             completed=completed(level, float(stats.get("return", 0.0))),
                         )
                     )
-                    slots[i] = None
+                    lanes[i] = None
                     recording.pop(i, None)
     results.sort(key=lambda r: (r.set, r.level, r.episode))
     return results, frames

@@ -191,7 +191,7 @@ def test_simulation_concentrates_on_the_current_best_level_and_beats_uniform():
     joint_gain, _ = SimulatedLearner(5, switch, seed=0).run(JointSampling(SPACE, seed=0), rounds)
     p_best = np.asarray(p_best)
     # Within 150 bandit steps of the start and of the switch, the best level holds most of the
-    # probability, and it still does at the end of each phase.
+    # probability, and it still does before and after the switch.
     assert (p_best[:150] > 0.5).any() and p_best[switch - 1] > 0.5
     assert (p_best[switch : switch + 150] > 0.5).any() and p_best[-1] > 0.5
     assert p_best[switch:].mean() > 0.5

@@ -150,7 +150,7 @@ def two_games(test_integration: TestIntegration) -> tuple[TestIntegration, TestI
 def test_emulator_workers_switch_levels_rebuild_games_and_survive_kills(two_games: tuple) -> None:
     first, second = two_games
     a0, a1, a2 = first.levels[:3]
-    factory = first.env_factory()
+    factory = first.env_builder()
     with EnvWorkers(factory, num_envs=2, seed=1) as workers:
         obs = workers.reset({0: a0, 1: a1})
         for step in range(25):
@@ -165,7 +165,7 @@ def test_emulator_workers_switch_levels_rebuild_games_and_survive_kills(two_game
         assert workers.step({0: 2})[0].info["level"] == a1
         with pytest.raises(LevelError, match="no state 'Nope'"):
             workers.reset({1: Level(first.game, "Nope")})
-    second_factory = second.env_factory()
+    second_factory = second.env_builder()
     with EnvWorkers(second_factory, num_envs=1, seed=1) as workers:
         workers.reset({0: first.levels[0]})
         obs = workers.reset({0: second.levels[2]})  # another game: the worker builds a new emulator
@@ -180,7 +180,7 @@ def test_emulator_workers_switch_levels_rebuild_games_and_survive_kills(two_game
 @pytest.mark.slow
 def test_emulator_workers_are_reproducible(test_integration: TestIntegration) -> None:
     def run() -> list[np.ndarray]:
-        with EnvWorkers(test_integration.env_factory(), num_envs=2, seed=7) as workers:
+        with EnvWorkers(test_integration.env_builder(), num_envs=2, seed=7) as workers:
             workers.reset({0: test_integration.levels[0], 1: test_integration.levels[0]})
             frames = []
             for step in range(40):

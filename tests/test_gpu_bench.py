@@ -38,7 +38,7 @@ def test_the_gpu_script_runs_every_stage_on_the_cpu(tmp_path: Path) -> None:
     report = (tmp_path / "gpu_bench.txt").read_text()
     assert report == done.stdout  # the file holds what was printed
     for line in (
-        "full learn step (contest, defaults):",
+        "full update (contest, defaults):",
         "switch bf16 autocast",
         "2 workers: end to end",
         "(amp_bf16=True)",

@@ -1,4 +1,4 @@
-"""RainbowAgent: acting, the learn step, the schedule, seeding, checkpoints, devices."""
+"""RainbowAgent: acting, the update, the schedule, seeding, checkpoints, devices."""
 
 from __future__ import annotations
 

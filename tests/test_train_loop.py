@@ -142,7 +142,7 @@ def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
     assert kinds.count("pre_eval") == 6 and kinds.count("post_eval") == 4
     assert loop.counters.eval_steps == 10 * EPISODE_STEPS
     assert len(loop.replay) == 6 * EPISODE_STEPS
-    # A round's phases run in order: pre-evaluation, training, post-evaluation.
+    # A round's stages run in order: pre-evaluation, training, post-evaluation.
     first_round = [e.episode.stage for e in rec.episodes if e.episode.round_id == 0]
     assert first_round == ["pre_eval", "pre_eval", "train", "train", "post_eval", "post_eval"]
     assert curriculum.eval_steps == 8 * EPISODE_STEPS  # the observed rounds' evaluations

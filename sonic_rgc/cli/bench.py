@@ -12,7 +12,7 @@ import sys
 from sonic_rgc.cli import guarded
 
 SUITES = {
-    "rainbow": ("rainbow.bench", "learner: full learn step vs plain eager reference, replay, GFLOP/s"),
+    "rainbow": ("rainbow.bench", "learner: full update vs plain eager reference, replay, GFLOP/s"),
     "envs": ("sonic_rgc.envs.bench", "emulator, wrapper stack and subprocess workers (Airstriker)"),
     "transport": ("sonic_rgc.envs.transport_bench", "worker-to-learner observations: pipes vs shared memory"),
     "synthetic": ("sonic_rgc.envs.synthetic.bench", "synthetic platformer frames/s vs the emulator"),

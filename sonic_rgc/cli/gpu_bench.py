@@ -1,7 +1,7 @@
 """``scripts/bench.py gpu`` (and ``scripts/gpu_bench.sh``): every benchmark a GPU machine should run.
 
 One prepared sequence, so that a short loan of a GPU machine yields all the figures the README's
-cost section needs: the learner (``rainbow``: contest learn step vs the plain reference, the
+cost section needs: the learner (``rainbow``: contest update vs the plain reference, the
 bf16/channels_last switches and torch.compile, CUDA graphs included), end-to-end training with 8 and
 16 synthetic workers (``train``: learner-bound vs env-bound, so where the bound is), the same with
 bf16 autocast, the worker-to-learner transport at 8 and 16 workers (``transport``) and the emulator

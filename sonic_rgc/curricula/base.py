@@ -62,7 +62,7 @@ EPISODE_SCORES: tuple[str, ...] = ("kl", "td_abs")
 each the mean over the episode's transitions, computed with the current networks when it ends:
 
 - ``"kl"``: the KL divergence of the projected n-step target distribution against the predicted
-  distribution of the action taken, i.e. the Rainbow learn step's own per-transition priority;
+  distribution of the action taken, i.e. the Rainbow update's own per-transition priority;
 - ``"td_abs"``: the absolute n-step TD error of the expected Q value of the action taken.
 """
 
@@ -325,7 +325,7 @@ class Curriculum(ABC):
 
     def filters(self, round: Round) -> bool:
         """Whether :meth:`select` may drop some of this round's training episodes (EPOpt's adversarial
-        batches). The trainer stages such a round's episodes until the round's training phase ends;
+        batches). The trainer stages such a round's episodes until the round's training stage ends;
         every other round's episodes write through to the replay as they are played, so the learner
         sees fresh data at once."""
         return False

@@ -2,14 +2,15 @@
 
 Rollouts come in batches of N episodes on uniformly drawn tasks (one batch is one round). During the
 warm-up (the first ``warmup_fraction`` of the training budget) every episode enters the replay;
-afterwards, in the adversarial phase, only the worst ``epsilon`` fraction of each batch by return
+afterwards, in adversarial rounds, only the worst ``epsilon`` fraction of each batch by return
 does (ceil(epsilon * N) episodes, at least one). The paper: adversarial from half of training,
 epsilon = 0.2, N = 20.
 
-The phase is decided when a round is created, from the ``progress`` given to ``next_round``, and
-travels in ``Round.kind``, so ``select`` needs nothing but the round and its returns. Ties between
-equal returns are broken by a generator seeded with (seed, round_id): the same round always keeps
-the same episodes, whatever order the trainer selects prefetched rounds in.
+The round kind (``warmup`` or ``adversarial``) is decided when a round is created, from the
+``progress`` given to ``next_round``, and travels in ``Round.kind``, so ``select`` needs nothing but
+the round and its returns. Ties between equal returns are broken by a generator seeded with (seed,
+round_id): the same round always keeps the same episodes, whatever order the trainer selects
+prefetched rounds in.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class EPOptOptions:
 
     epsilon: float = 0.2
     """EPOpt's eps: the fraction of each batch, the lowest returns, that enters the replay once the
-    adversarial phase has begun, in (0, 1]; 1 keeps everything (Joint in batches)."""
+    adversarial rounds have begun, in (0, 1]; 1 keeps everything (Joint in batches)."""
     batch_episodes: int = 20
     """N: training episodes per batch (one batch is one round), each on a uniformly drawn task (>= 1)."""
     warmup_fraction: float = 0.5

@@ -41,7 +41,7 @@ left out: the trainer scores whole episodes.
 
 **The score** comes from the trainer (``episode_score``, see :mod:`sonic_rgc.curricula.base`): PLR's
 own ``value_l1`` is the mean absolute GAE of an actor-critic; for Rainbow the default ``"kl"`` is the
-learn step's own per-transition error (the KL of the projected n-step target against the predicted
+update's own per-transition error (the KL of the projected n-step target against the predicted
 distribution of the action taken) averaged over the episode, and ``"td_abs"`` the mean absolute
 n-step TD error of the expected Q. One training episode per round (see
 :mod:`sonic_rgc.curricula.episodic`), so the next level always sees the last episode's score.

@@ -8,7 +8,7 @@ equations (3) and (2) update the bandits. The next choice depends on this payoff
 ``sequential``.
 
 A round that began before the learner started updating pays the bandit nothing
-(``RoundOutcome.learning_started``): its training phase made no update, or only the very first ones,
+(``RoundOutcome.learning_started``): its training stage made no update, or only the very first ones,
 so its before/after difference measures the replay filling up, not the level. The trainer pairs the
 k-th pre- and post-evaluation episodes with common random numbers (same level, env seed and noise),
 so a round without an update has a paired difference of exactly 0; paying such rounds would only
@@ -33,8 +33,9 @@ Default choices, and why:
   for a long time. On a synthetic non-stationary problem like the one in tests/test_curricula_rgc.py
   but with 13 arms (Sonic 1's training levels), 600 steps, the best arm switching at step 300,
   payoff gap 0.8 and noise 0.5, eta = 0.05 gave the best arm more than half the probability after a
-  median of about 100 steps in each phase and held it in all 12 seeds tried; eta = 0.1 lost it in a
-  quarter of the seeds (one lucky draw of a bad arm) and eta = 0.02 took about 2.5 times as long.
+  median of about 100 steps on each side of the switch and held it in all 12 seeds tried; eta = 0.1
+  lost it in a quarter of the seeds (one lucky draw of a bad arm) and eta = 0.02 took about 2.5
+  times as long.
 """
 
 from __future__ import annotations

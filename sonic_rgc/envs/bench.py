@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
                 f"  without blind frames ({clock}): {every:7.0f} frames/s, "
                 f"{100 * (bare / every - 1):.1f} % per frame over the bare emulator"
             )
-        factory = integration.env_factory(options)
+        factory = integration.env_builder(options)
         worker_rates = {
             n: _workers_steps_per_s(factory, integration.levels, n, args.worker_rounds) for n in args.workers
         }

@@ -83,7 +83,7 @@ class TestIntegration:
         """Make the integration known to this process (idempotent)."""
         add_integration_path(self.path)
 
-    def env_factory(self, options: EnvOptions | None = None) -> IntegrationEnvFactory:
+    def env_builder(self, options: EnvOptions | None = None) -> IntegrationEnvFactory:
         """A picklable factory building the full retro stack on this integration, in any process."""
         return IntegrationEnvFactory(str(self.path), options or EnvOptions())
 

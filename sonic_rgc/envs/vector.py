@@ -258,7 +258,7 @@ class _WorkerDied(Exception):
 
 
 class EnvWorkers:
-    """``num_envs`` subprocess workers, each with one env built by ``env_factory``.
+    """``num_envs`` subprocess workers, each with one env built by ``env_builder``.
 
     ``start_method`` is ``forkserver`` (or ``spawn``): never a plain fork of a process that may
     have imported torch. ``timeout_s`` bounds every reset/step wait; a worker over it is killed
@@ -267,7 +267,7 @@ class EnvWorkers:
 
     def __init__(
         self,
-        env_factory: EnvBuilder,
+        env_builder: EnvBuilder,
         num_envs: int,
         seed: int,
         *,
@@ -281,7 +281,7 @@ class EnvWorkers:
         self._shared: list[_SharedObs | None] = [None] * num_envs
         self._attached = [False] * num_envs
         self._ctx = mp.get_context(start_method)
-        self._factory = env_factory
+        self._builder = env_builder
         self._seed = seed
         self.num_envs = num_envs
         self.timeout_s = timeout_s
@@ -308,7 +308,7 @@ class EnvWorkers:
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(
             target=_worker_main,
-            args=(child, self._factory, self._seed, index, self._generations[index], os.getpid()),
+            args=(child, self._builder, self._seed, index, self._generations[index], os.getpid()),
             name=f"env-worker-{index}",
             daemon=True,
         )

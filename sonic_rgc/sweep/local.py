@@ -23,10 +23,10 @@ def launch_local(
     stop: Stop | None = None,
 ) -> None:
     """Execute ``tasks``, at most ``max_parallel`` at once; ``on_result`` is called as each finishes,
-    ``on_start`` (from the pool's thread) as each gets a slot. Each task is ``execute(task)``: a
+    ``on_start`` (from the pool's thread) as each starts. Each task is ``execute(task)``: a
     Figure 2 sweep's run by default, a controls agent for that track.
 
-    Once ``stop`` is requested no task gets a slot any more (the pool's shutdown would otherwise start
+    Once ``stop`` is requested no further task starts (the pool's shutdown would otherwise start
     every queued one); the running ones end as their ``execute`` returns, which stops its subprocesses
     through the same ``stop``.
     """

@@ -119,8 +119,8 @@ def launch_ray(
     Each task is ``execute(task)`` (a Figure 2 sweep's run by default; the controls track passes its
     agents); a Ray task that dies is reported as a failed ``RunResult`` named ``name(task)``.
 
-    On a local cluster the driver hands Ray at most ``max_parallel`` tasks at a time, each into a free
-    slot, and calls ``on_start`` as it does; on a cluster of your own every task is queued at once and
+    On a local cluster the driver hands Ray at most ``max_parallel`` tasks at a time, one as another
+    ends, and calls ``on_start`` as it does; on a cluster of your own every task is queued at once and
     the cluster places them, so the driver cannot tell when one starts and ``on_start`` is not called.
 
     Once ``stop`` is requested no task is handed to Ray any more and the running ones are cancelled

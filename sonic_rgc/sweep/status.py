@@ -73,7 +73,7 @@ def disk_state(sweep_dir: Path, run: RunSpec, curve_points: int) -> DiskState:
 
 
 STATES = ("done", "failed", "interrupted", "running", "pending")
-"""A run's states in ``status.json``: ``running`` from when the launcher gives it a slot to its end;
+"""A run's states in ``status.json``: ``running`` from when the launcher starts it to its end;
 ``interrupted`` when the sweep was stopped (SIGINT, SIGTERM) while it ran, so it resumes next time
 (as does every run not done: a new invocation starts them all ``pending``)."""
 

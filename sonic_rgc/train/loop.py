@@ -293,7 +293,7 @@ class TrainingLoop:
             return flight.pending.popleft(), flight
         return None
 
-    def _fill_free_slots(self) -> None:
+    def _fill_free_lanes(self) -> None:
         assignments: dict[int, Level] = {}
         seeds: dict[int, int] = {}
         for index, lane in enumerate(self.lanes):
@@ -512,7 +512,7 @@ class TrainingLoop:
         while self.remaining_steps() > 0:
             if not self.draining and self.hooks.checkpoint_due():
                 self.draining = True
-            self._fill_free_slots()
+            self._fill_free_lanes()
             if not any(s.episode is not None for s in self.lanes):
                 if not self.draining:
                     raise RuntimeError("trainer stalled: no episode to run and the budget is not spent")

@@ -1,7 +1,7 @@
 """A finished training episode's learning potential, for curricula that rank levels by it (PLR).
 
 The curriculum package never sees a network, so the trainer measures the score a curriculum names in
-``Curriculum.episode_score``: the mean, over the episode's transitions, of the learn step's own error
+``Curriculum.episode_score``: the mean, over the episode's transitions, of the update's own error
 under the current networks (``RainbowAgent.transition_errors``: the KL of the projected n-step target
 against the prediction, or the absolute TD error of the expected Q). The episode is written into a
 scratch replay of its own, so its n-step returns and bootstraps are exactly the ones the learner
