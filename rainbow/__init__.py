@@ -16,6 +16,8 @@ _EXPORTS = {
     "get_preset": "rainbow.config",
     "RainbowError": "rainbow.errors",
     "RainbowAgent": "rainbow.agent",
+    "Update": "rainbow.agent",
+    "replay_for": "rainbow.agent",
     "resolve_device": "rainbow.agent",
     "NoisyLinear": "rainbow.networks",
     "RainbowNetwork": "rainbow.networks",
@@ -23,6 +25,7 @@ _EXPORTS = {
     "ReplayBatch": "rainbow.replay",
     "ReplayBuffer": "rainbow.replay",
     "SumTree": "rainbow.sumtree",
+    "UpdateSchedule": "rainbow.schedule",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -69,16 +69,32 @@ class LearnTerms:
     """Further diagnostics for the logs (C51: how much target mass sits on or beyond the edges)."""
 
 
+@dataclass(frozen=True)
+class Update:
+    """What one update (:meth:`RainbowAgent.learn`) reports for its batch of B transitions."""
+
+    metrics: dict[str, float]
+    """The loss, the mean Q of the actions taken, the gradient norm and the head's diagnostics."""
+    priorities: np.ndarray
+    """[B] float32 new priority bases for the batch's transitions (C51: KL; scalar: |TD error|), for
+    the replay's :meth:`~rainbow.replay.ReplayBuffer.update_priorities`."""
+
+
 class RainbowAgent:
-    """Online and target networks, Adam, the replay, and the schedule of updates.
+    """Online and target networks, Adam, and the schedule of updates; the replay is the loop's.
+
+    The agent learns from the batches it is given (:meth:`learn`) and does not hold the memory they
+    come from, so evaluation builds no replay and a loop may stage, filter or score transitions
+    before they are stored. :meth:`learn_on_schedule` samples the loop's replay when updates fall due.
 
     Schedule: :class:`rainbow.schedule.UpdateSchedule`, the equal-learning rule every track shares
     (learning starts at ``learning_starts_transitions`` in the replay, then one update per
     ``update_period_steps`` training agent steps, owed updates made up, a target copy every
     ``target_update_steps``).
 
-    Seeding: ``seed`` fixes network initialisation, the noise generator, epsilon-greedy draws and
-    replay sampling, so the same seed on the same device gives the same actions and updates.
+    Seeding: ``seed`` fixes network initialisation, the noise generator and epsilon-greedy draws, and
+    :func:`replay_for` derives the replay's sampling seed from it, so the same seed on the same device
+    gives the same actions and updates.
     """
 
     def __init__(
@@ -114,7 +130,8 @@ class RainbowAgent:
         self.online.reset_noise(self.noise_generator)
         self.target.reset_noise(self.noise_generator)
         self.rng = np.random.default_rng(int(action_seed))
-        self.replay = ReplayBuffer.from_config(config, self.obs_shape, seed=int(replay_seed))
+        self.replay_seed = int(replay_seed)
+        """The seed :func:`replay_for` gives this agent's replay (derived from ``seed``)."""
         self.schedule = UpdateSchedule(
             learning_starts=config.learning_starts_transitions,
             update_period_steps=config.update_period_steps,
@@ -255,10 +272,9 @@ class RainbowAgent:
         """Whether the replay has reached ``learning_starts_transitions`` (updates fall due since)."""
         return self.schedule.learning_started
 
-    def learn(self, batch: ReplayBatch | None = None) -> dict[str, float]:
-        """One update on a replay sample (or on the given batch): loss, gradient step, priorities."""
-        if batch is None:
-            batch = self.replay.sample(self.config.batch_size, step=self.steps)
+    def learn(self, batch: ReplayBatch) -> Update:
+        """One update on ``batch``: loss, gradient step; returns its metrics and the batch's new
+        priorities (the caller writes them into the replay the batch came from)."""
         self.online.reset_noise(self.noise_generator)
         self.target.reset_noise(self.noise_generator)
         weights = self._to_device(batch.weights)  # [B] importance weights
@@ -271,14 +287,16 @@ class RainbowAgent:
         else:
             grad_norm = float(nn.utils.get_total_norm([p.grad for p in self.online.parameters()]))
         self.optimizer.step()
-        self.replay.update_priorities(batch.indices, terms.priorities.detach().cpu().numpy())
         self.updates += 1
-        return {
-            "loss": float(loss.detach()),
-            "q_taken": float(terms.q_taken),
-            "grad_norm": grad_norm,
-            **terms.extra,
-        }
+        metrics = {"loss": float(loss.detach()), "q_taken": float(terms.q_taken), "grad_norm": grad_norm}
+        return Update({**metrics, **terms.extra}, terms.priorities.detach().float().cpu().numpy())
+
+    def learn_from(self, replay: ReplayBuffer) -> dict[str, float]:
+        """One update on a prioritised sample of ``replay``, whose priorities it then updates."""
+        batch = replay.sample(self.config.batch_size, step=self.steps)
+        update = self.learn(batch)
+        replay.update_priorities(batch.indices, update.priorities)
+        return update.metrics
 
     def _bootstrap_actions(self, next_obs: torch.Tensor, target_next_q: torch.Tensor) -> torch.Tensor:
         """[B] the action whose value the target bootstraps from: argmax of the online network's
@@ -372,19 +390,19 @@ class RainbowAgent:
         """Copy the online network's weights into the target network."""
         self.target.load_state_dict(self.online.state_dict())
 
-    def learn_on_schedule(self, agent_steps: int = 1) -> list[dict[str, float]]:
+    def learn_on_schedule(self, replay: ReplayBuffer, agent_steps: int = 1) -> list[dict[str, float]]:
         """Count ``agent_steps`` more training agent steps (one per environment that acted) and make
-        the updates and target syncs that fall due (:class:`~rainbow.schedule.UpdateSchedule`);
-        returns the updates' metrics."""
-        due = self.schedule.advance(agent_steps, len(self.replay))
-        metrics = [self.learn() for _ in range(due.updates)]
+        the updates (from ``replay``) and target syncs that fall due
+        (:class:`~rainbow.schedule.UpdateSchedule`); returns the updates' metrics."""
+        due = self.schedule.advance(agent_steps, len(replay))
+        metrics = [self.learn_from(replay) for _ in range(due.updates)]
         if due.sync_target:
             self.sync_target()
         return metrics
 
     # --- checkpoints ---------------------------------------------------------------------------
-    def state_dict(self, include_replay: bool = False) -> dict:
-        """Networks, optimizer, counters and RNG states (plus the replay if asked); only tensors and
+    def state_dict(self) -> dict:
+        """Networks, optimizer, counters and RNG states (the replay saves itself); only tensors and
         Python primitives, so ``torch.load(weights_only=True)`` reads it."""
         state = {
             "config": dataclasses.asdict(self.config),
@@ -401,12 +419,11 @@ class RainbowAgent:
             "noise_generator": self.noise_generator.get_state(),
             "rng": self.rng.bit_generator.state,
         }
-        if include_replay:
-            state["replay"] = self.replay.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore from state_dict(); the action count and observation shape must match."""
+        """Restore from state_dict(); the action count and observation shape must match (a replay saved
+        beside the agent, as older checkpoints hold it, is the loop's to restore)."""
         if state["num_actions"] != self.num_actions or tuple(state["obs_shape"]) != self.obs_shape:
             raise RainbowError(
                 f"checkpoint is for {state['num_actions']} actions and obs_shape "
@@ -421,5 +438,9 @@ class RainbowAgent:
         self._noise_borrowed = state["noise_borrowed"]
         self.noise_generator.set_state(state["noise_generator"])
         self.rng.bit_generator.state = state["rng"]
-        if "replay" in state:
-            self.replay.load_state_dict(state["replay"])
+
+
+def replay_for(agent: RainbowAgent) -> ReplayBuffer:
+    """The replay the agent's config describes, sampling from the seed the agent derived for it, so one
+    seed drives the agent and its memory alike."""
+    return ReplayBuffer.from_config(agent.config, agent.obs_shape, seed=agent.replay_seed)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -22,8 +23,9 @@ from torch import nn
 from torch.nn import functional as F
 from torch.utils.flop_counter import FlopCounterMode
 
-from rainbow.agent import RainbowAgent, resolve_device
+from rainbow.agent import RainbowAgent, replay_for, resolve_device
 from rainbow.config import RainbowConfig, get_preset
+from rainbow.replay import ReplayBuffer
 
 NUM_ACTIONS = 7
 BATCH = 32
@@ -91,22 +93,35 @@ def plain_update_fn(device: str | torch.device = "cpu") -> Callable[[], float]:
     return update
 
 
+@dataclass(frozen=True)
+class FilledAgent:
+    """An agent and the replay it learns from, ready for timed updates."""
+
+    agent: RainbowAgent
+    replay: ReplayBuffer
+
+    def update(self) -> dict[str, float]:
+        """One update on a prioritised sample of the replay (what a training loop's update costs)."""
+        return self.agent.learn_from(self.replay)
+
+
 def filled_agent(
     config: RainbowConfig, transitions: int = 4_000, seed: int = 0, device: str | torch.device = "cpu"
-) -> RainbowAgent:
-    """An agent whose replay holds ``transitions`` random-frame transitions (episodes of 1,000)."""
+) -> FilledAgent:
+    """An agent with a replay of ``transitions`` random-frame transitions (episodes of 1,000)."""
     agent = RainbowAgent(
         config.replace(replay_capacity=max(2 * transitions, 1_000)), NUM_ACTIONS, device=device
     )
+    replay = replay_for(agent)
     rng = np.random.default_rng(seed)
     frames = rng.integers(0, 256, (64, 4, 84, 84), dtype=np.uint8)
-    handle = agent.replay.start_episode(frames[0])
+    handle = replay.start_episode(frames[0])
     for t in range(transitions):
         done = t % 1_000 == 999
-        agent.replay.add(handle, t % NUM_ACTIONS, float(rng.normal()), frames[(t + 1) % 64], done, False)
+        replay.add(handle, t % NUM_ACTIONS, float(rng.normal()), frames[(t + 1) % 64], done, False)
         if done:
-            handle = agent.replay.start_episode(frames[t % 64])
-    return agent
+            handle = replay.start_episode(frames[t % 64])
+    return FilledAgent(agent, replay)
 
 
 def seconds_per_call(fn: Callable[[], object], iters: int, warmup: int = 2) -> float:
@@ -171,13 +186,13 @@ def synchronize(device: str | torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def compiled_agent(config: RainbowConfig, mode: str, device: str | torch.device) -> RainbowAgent:
+def compiled_agent(config: RainbowConfig, mode: str, device: str | torch.device) -> FilledAgent:
     """A filled agent whose online and target networks are compiled in place with ``torch.compile``
     (``mode``: ``default``, ``reduce-overhead`` (CUDA graphs), ``max-autotune``, ...)."""
-    agent = filled_agent(config, device=device)
-    for net in (agent.online, agent.target):
+    filled = filled_agent(config, device=device)
+    for net in (filled.agent.online, filled.agent.target):
         net.compile(mode=None if mode == "default" else mode)
-    return agent
+    return filled
 
 
 def flops_of(fn: Callable[[], object]) -> int:
@@ -219,9 +234,9 @@ def main(argv: list[str] | None = None) -> None:
     )
 
     plain = plain_update_fn(device)
-    agent = filled_agent(contest, device=device)
-    plain_s, learn_s = interleaved_seconds([plain, agent.learn], args.iters)
-    plain_flops, learn_flops = flops_of(plain), flops_of(agent.learn)
+    filled = filled_agent(contest, device=device)
+    plain_s, learn_s = interleaved_seconds([plain, filled.update], args.iters)
+    plain_flops, learn_flops = flops_of(plain), flops_of(filled.update)
     print(
         f"plain eager reference (no noisy, no replay): {1 / plain_s:6.1f} updates/s "
         f"({plain_s * 1e3:.1f} ms), "
@@ -238,8 +253,8 @@ def main(argv: list[str] | None = None) -> None:
     losses = np.random.default_rng(0).random(BATCH)
 
     def replay_work() -> None:
-        batch = agent.replay.sample(BATCH)
-        agent.replay.update_priorities(batch.indices, losses)
+        batch = filled.replay.sample(BATCH)
+        filled.replay.update_priorities(batch.indices, losses)
 
     replay_s = seconds_per_call(replay_work, 5 * args.iters)
     print(
@@ -254,9 +269,9 @@ def main(argv: list[str] | None = None) -> None:
         "both": {"channels_last": not channels_last, "amp_bf16": not bf16},
     }
     variants = [
-        filled_agent(contest.replace(**changes), device=device).learn for changes in switches.values()
+        filled_agent(contest.replace(**changes), device=device).update for changes in switches.values()
     ]
-    timings = interleaved_seconds([agent.learn, *variants], args.iters)
+    timings = interleaved_seconds([filled.update, *variants], args.iters)
     for name, variant_s in zip(switches, timings[1:], strict=True):
         print(
             f"  switch {name:<17} {1 / variant_s:6.1f} updates/s ({variant_s * 1e3:.1f} ms), "
@@ -267,9 +282,9 @@ def main(argv: list[str] | None = None) -> None:
         try:
             compiled = compiled_agent(contest, mode, device)
             start = time.perf_counter()
-            compiled.learn()
+            compiled.update()
             first_s = time.perf_counter() - start
-            eager_s, compiled_s = interleaved_seconds([agent.learn, compiled.learn], args.iters, warmup=3)
+            eager_s, compiled_s = interleaved_seconds([filled.update, compiled.update], args.iters, warmup=3)
         except Exception as error:  # a backend that cannot compile here is a finding, not a crash
             print(f"  torch.compile {mode:<15} failed: {type(error).__name__}: {str(error).splitlines()[0]}")
             continue
@@ -279,8 +294,8 @@ def main(argv: list[str] | None = None) -> None:
         )
 
     cpu_agent = filled_agent(get_preset("cpu"), device=device)
-    cpu_s = seconds_per_call(cpu_agent.learn, args.iters)
-    cpu_flops = flops_of(cpu_agent.learn)
+    cpu_s = seconds_per_call(cpu_agent.update, args.iters)
+    cpu_flops = flops_of(cpu_agent.update)
     per_step = cpu_s / get_preset("cpu").update_period_steps
     print(
         f"cpu preset update: {1 / cpu_s:.1f} updates/s ({cpu_s * 1e3:.1f} ms, "

@@ -144,15 +144,22 @@ class ReplayBuffer:
 
     @classmethod
     def from_config(
-        cls, config: RainbowConfig, obs_shape: tuple[int, int, int] = (4, 84, 84), seed: int = 0
+        cls,
+        config: RainbowConfig,
+        obs_shape: tuple[int, int, int] = (4, 84, 84),
+        seed: int = 0,
+        *,
+        capacity: int | None = None,
+        prioritized: bool | None = None,
     ) -> ReplayBuffer:
-        """The replay a RainbowConfig describes."""
+        """The replay a RainbowConfig describes (its n-step returns, bootstraps and reward scale), at
+        the config's capacity and prioritisation unless ``capacity`` or ``prioritized`` say otherwise."""
         return cls(
-            config.replay_capacity,
+            config.replay_capacity if capacity is None else capacity,
             obs_shape,
             n_step=config.n_step,
             gamma=config.gamma,
-            prioritized=config.prioritized,
+            prioritized=config.prioritized if prioritized is None else prioritized,
             alpha=config.priority_alpha,
             beta=config.priority_beta,
             beta_final=config.priority_beta_final,

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from rainbow.agent import RainbowAgent
+from rainbow.agent import RainbowAgent, replay_for
 from rainbow.config import RainbowConfig, get_preset
 
 COLUMNS = 5
@@ -122,22 +122,23 @@ def train_toy(
     agent = RainbowAgent(
         config, num_actions=3, obs_shape=(STACK, FRAME_SIZE, FRAME_SIZE), device="cpu", seed=seed
     )
+    replay = replay_for(agent)
     envs = [CatchEnv() for _ in range(num_envs)]
     obs = np.stack([env.reset(seed=seed * 1000 + i)[0] for i, env in enumerate(envs)])
-    handles = [agent.replay.start_episode(o) for o in obs]
+    handles = [replay.start_episode(o) for o in obs]
     bar = tqdm(total=agent_steps, disable=not progress, desc="catch", unit="step")
     recent: list[float] = []
     while agent.steps < agent_steps:
         actions = agent.act(obs)
         for i, env in enumerate(envs):
             next_obs, reward, terminated, truncated, _ = env.step(int(actions[i]))
-            agent.replay.add(handles[i], int(actions[i]), reward, next_obs, terminated, truncated)
+            replay.add(handles[i], int(actions[i]), reward, next_obs, terminated, truncated)
             if terminated or truncated:
                 recent = [*recent[-99:], reward]
                 next_obs, _ = env.reset()
-                handles[i] = agent.replay.start_episode(next_obs)
+                handles[i] = replay.start_episode(next_obs)
             obs[i] = next_obs
-        metrics = agent.learn_on_schedule(num_envs)
+        metrics = agent.learn_on_schedule(replay, num_envs)
         bar.update(num_envs)
         if metrics and recent:
             bar.set_postfix(loss=f"{metrics[-1]['loss']:.3f}", ret100=f"{np.mean(recent):+.2f}")

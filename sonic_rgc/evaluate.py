@@ -184,7 +184,7 @@ def load_agent(
             device=device,
             seed=config.seed,
         )
-        agent.load_state_dict({k: v for k, v in data["agent"].items() if k != "replay"})
+        agent.load_state_dict(data["agent"])
     except (KeyError, TypeError, RuntimeError) as exc:
         raise CheckpointError(f"checkpoint {checkpoint_path} does not hold a usable agent ({exc!r})") from exc
     return agent

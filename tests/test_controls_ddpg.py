@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from sonic_rgc.controls.bench import PlainDDPGUpdate, filled_agent
-from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig
+from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig, Replay
 from sonic_rgc.controls.envs import MassPendulumEnv
 from sonic_rgc.errors import CheckpointError, ConfigError
 
@@ -44,7 +44,7 @@ def test_architecture_and_initialisation_are_the_originals() -> None:
     groups = agent.critic_optimizer.param_groups
     assert [g["weight_decay"] for g in groups] == [1e-2, 0.0] and len(groups[0]["params"]) == 3
     assert agent.actor_optimizer.param_groups[0]["lr"] == 1e-4 and groups[0]["lr"] == 1e-3
-    assert agent.replay.capacity == 1_000_000 and agent.config.batch_size == 64
+    assert agent.config.replay_capacity == 1_000_000 and agent.config.batch_size == 64
     # Seeded: the same seed builds the same networks, another seed others.
     assert torch.equal(DDPGAgent(6, 2, seed=0).actor.fc1.weight, actor.fc1.weight)
     assert not torch.equal(DDPGAgent(6, 2, seed=1).actor.fc1.weight, actor.fc1.weight)
@@ -53,10 +53,10 @@ def test_architecture_and_initialisation_are_the_originals() -> None:
 def test_update_equals_a_plain_eager_ddpg_update() -> None:
     """The fused update (one gather, autograd.grad for the actor, fused Adam, foreach soft updates)
     computes the same thing as the textbook version, up to float rounding, over several updates."""
-    agent = filled_agent(size=500)
-    plain = PlainDDPGUpdate(agent)
+    agent, replay = filled_agent(size=500)
+    plain = PlainDDPGUpdate(agent, replay)
     for _ in range(4):
-        ours = agent.update()["critic_loss"]
+        ours = agent.update(replay)["critic_loss"]
         theirs = plain.update()
         assert ours == pytest.approx(theirs, rel=1e-5)
     pairs = [
@@ -67,7 +67,7 @@ def test_update_equals_a_plain_eager_ddpg_update() -> None:
     for ours_net, plain_net in pairs:
         for p, q in zip(ours_net.parameters(), plain_net.parameters(), strict=True):
             torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
-    fresh = filled_agent(size=500)
+    fresh, _ = filled_agent(size=500)
     for p, q in zip(agent.critic.parameters(), fresh.critic.parameters(), strict=True):
         moved = max(moved, float((p - q).abs().max()))
     assert moved > 1e-4  # the updates changed the critic, so the comparison compared something
@@ -78,16 +78,16 @@ def test_preactivation_penalty_pulls_the_actor_to_zero_where_q_ignores_the_actio
     """With the critic's output weights zero and frozen, Q is the same for every action, so the actor's
     only gradient is the penalty's: none without it (the actor stays put), towards ``z = 0`` with it."""
     config = DDPGConfig(hidden=(32, 16), actor_lr=1e-2, actor_preactivation_penalty=penalty)
-    agent = filled_agent(config, size=500)
+    agent, replay = filled_agent(config, size=500)
     with torch.no_grad():
         agent.critic.out.weight.zero_()
         agent.actor.out.bias.fill_(2.0)  # start near saturation: tanh(2) = 0.96
     for group in agent.critic_optimizer.param_groups:
         group["lr"] = 0.0  # the critic stays as set
-    obs = torch.from_numpy(agent.replay.rows[:200, : agent.obs_dim])
+    obs = torch.from_numpy(replay.rows[:200, : agent.obs_dim])
     before = agent.actor.preactivation(obs).detach()
     for _ in range(100):
-        assert np.isfinite(agent.update()["actor_loss"])
+        assert np.isfinite(agent.update(replay)["actor_loss"])
     after = agent.actor.preactivation(obs).detach()
     if penalty:
         assert after.abs().mean() < 0.5 * before.abs().mean()
@@ -95,34 +95,36 @@ def test_preactivation_penalty_pulls_the_actor_to_zero_where_q_ignores_the_actio
         torch.testing.assert_close(after, before)
 
 
-def _transitions(agent: DDPGAgent, n: int, seed: int) -> None:
+def _transitions(n: int, seed: int) -> Replay:
+    """A pendulum-sized replay of ``n`` random transitions."""
+    replay = Replay(3, 1, 1_000)
     rng = np.random.default_rng(seed)
     for _ in range(n):
-        agent.add(rng.normal(size=3), rng.uniform(-1, 1, 1), float(rng.normal()), rng.normal(size=3),
-                  bool(rng.random() < 0.1))  # fmt: skip
+        replay.add(rng.normal(size=3), rng.uniform(-1, 1, 1), float(rng.normal()), rng.normal(size=3),
+                   bool(rng.random() < 0.1))  # fmt: skip
+    return replay
 
 
-@pytest.mark.parametrize("include_replay", [True, False])
-def test_state_round_trip_is_exact(include_replay: bool) -> None:
-    """After save -> torch.load(weights_only=True) -> load into an agent built with another seed, the
-    next noisy actions, updates and parameters are bit-identical to the original's."""
-    original = DDPGAgent(3, 1, seed=0)
-    _transitions(original, 200, seed=1)
+def test_state_round_trip_is_exact() -> None:
+    """After saving the agent and its replay -> torch.load(weights_only=True) -> loading them into an
+    agent built with another seed and a fresh replay, the next noisy actions, updates and parameters
+    are bit-identical to the original's."""
+    original, replay = DDPGAgent(3, 1, seed=0), _transitions(200, seed=1)
     for _ in range(5):
-        original.update()
+        original.update(replay)
         original.act(np.ones(3), explore=True)
     buffer = io.BytesIO()
-    torch.save(original.state_dict(include_replay=include_replay), buffer)
+    torch.save({"agent": original.state_dict(), "replay": replay.state_dict()}, buffer)
     buffer.seek(0)
-    state = torch.load(buffer, weights_only=True)
-    restored = DDPGAgent(3, 1, seed=99)
-    if not include_replay:
-        _transitions(restored, 200, seed=1)  # the loop would refill it; here the same rows
-    restored.load_state_dict(state)
+    saved = torch.load(buffer, weights_only=True)
+    restored, restored_replay = DDPGAgent(3, 1, seed=99), Replay(3, 1, 1_000)
+    restored.load_state_dict(saved["agent"])
+    restored_replay.load_state_dict(saved["replay"])
+    assert (restored_replay.size, restored_replay.position) == (200, 200)
     obs = np.array([0.3, -0.2, 0.5])
     for _ in range(3):
         np.testing.assert_array_equal(original.act(obs, explore=True), restored.act(obs, explore=True))
-        assert original.update() == restored.update()
+        assert original.update(replay) == restored.update(restored_replay)
     for net in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(
             getattr(original, net).parameters(), getattr(restored, net).parameters(), strict=True
@@ -175,9 +177,8 @@ def test_config_errors_name_the_field_and_update_needs_a_batch() -> None:
         with pytest.raises(ConfigError, match=field):
             DDPGConfig(**{field: value})
     agent = DDPGAgent(3, 1, seed=0)
-    _transitions(agent, 63, seed=0)
     with pytest.raises(RuntimeError, match="fewer than a batch"):
-        agent.update()
+        agent.update(_transitions(63, seed=0))
 
 
 def _evaluate(agent: DDPGAgent, seeds: range) -> float:
@@ -206,7 +207,7 @@ def test_ddpg_learns_the_default_pendulum() -> None:
     scores, so a run that learns a few episodes later still passes) and far above an untrained agent,
     which the test checks too.
     """
-    agent = DDPGAgent(3, 1, seed=0)
+    agent, replay = DDPGAgent(3, 1, seed=0), Replay(3, 1, 10_000)
     test_seeds = range(10**6, 10**6 + 5)
     untrained = _evaluate(agent, test_seeds)
     env = MassPendulumEnv()
@@ -217,10 +218,10 @@ def test_ddpg_learns_the_default_pendulum() -> None:
         while not done:
             action = agent.act(obs, explore=True)
             next_obs, reward, terminated, truncated, _ = env.step(action)
-            agent.add(obs, action, reward, next_obs, terminated)
+            replay.add(obs, action, reward, next_obs, terminated)
             obs, done = next_obs, terminated or truncated
-            if agent.replay.size >= 300:
-                agent.update()
+            if replay.size >= 300:
+                agent.update(replay)
     trained = _evaluate(agent, test_seeds)
     assert untrained < -500
     assert trained > -150, f"greedy mean return {trained:.1f} after 12 episodes (untrained {untrained:.1f})"

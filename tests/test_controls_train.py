@@ -158,7 +158,7 @@ def test_same_seed_same_run_and_finished_run_is_not_redone(tmp_path: Path) -> No
     assert not (tmp_path / "a" / "checkpoint.pt").exists()
     # The trained agent is kept (without its replay) and acts as the one that was tested.
     saved = load_checkpoint(tmp_path / "a" / "agent.pt")["agent"]
-    assert saved["replay"] is None and saved["updates"] == 900 - 300 + 1
+    assert "replay" not in saved and saved["updates"] == 900 - 300 + 1
 
 
 def test_another_config_in_the_same_folder_is_refused(tmp_path: Path) -> None:

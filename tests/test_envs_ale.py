@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from rainbow.agent import RainbowAgent
+from rainbow.agent import RainbowAgent, replay_for
 from rainbow.config import get_preset
 from sonic_rgc.curricula.base import TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum
@@ -191,12 +191,14 @@ def test_a_raw_ale_env_switches_flavour_by_reloading_the_rom():
 def test_the_training_loop_ends_the_learners_episode_at_a_lost_life_and_not_the_game():
     config = get_preset("der").replace(replay_capacity=6_000, learning_starts_transitions=100_000)
     agent = RainbowAgent(config, num_actions=4, device="cpu", seed=0)
+    replay = replay_for(agent)
     curriculum = make_curriculum("joint", TaskSpace({"level": [BREAKOUT]}), 0, None)
     finished, counters = [], Counters()
     factory = EnvFactory(backend="ale", options=ATARI_100K)
     with EnvWorkers(factory, 1, seed=0) as workers:
         loop = TrainingLoop(
             agent=agent,
+            replay=replay,
             curriculum=curriculum,
             workers=workers,
             counters=counters,
@@ -213,8 +215,8 @@ def test_the_training_loop_ends_the_learners_episode_at_a_lost_life_and_not_the_
         loop.run_to_budget()
     games = [f for f in finished if f.episode.is_train]
     assert len(games) >= 3
-    assert agent.replay.writes < agent.replay.capacity  # nothing overwritten: every terminal is there
-    terminals = int(agent.replay.slots["terminated"].sum())
+    assert replay.writes < replay.capacity  # nothing overwritten: every terminal is there
+    terminals = int(replay.slots["terminated"].sum())
     # every game has 5 lives: 4 terminals at lost lives and 1 at the game's end, for each finished game
     assert terminals >= 5 * len(games)
     assert all(f.length_steps > 100 for f in games)  # a game is longer than one life's episode

@@ -92,7 +92,7 @@ def test_cuda_benchmarks_without_cuda_say_so(capsys: pytest.CaptureFixture) -> N
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a GPU")
 def test_learning_on_the_gpu_moves_batches_from_the_host() -> None:
-    agent = rainbow_bench.filled_agent(get_preset("contest"), transitions=600, device="cuda")
+    filled = rainbow_bench.filled_agent(get_preset("contest"), transitions=600, device="cuda")
     frames = np.zeros((32, 4, 84, 84), np.uint8)
-    assert agent._tensor(frames).device.type == "cuda"
-    assert np.isfinite(agent.learn()["loss"])
+    assert filled.agent._tensor(frames).device.type == "cuda"
+    assert np.isfinite(filled.update()["loss"])

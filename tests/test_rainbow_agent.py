@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from rainbow import RainbowAgent, RainbowConfig, RainbowError
+from rainbow import RainbowAgent, RainbowConfig, RainbowError, ReplayBuffer, replay_for
 from rainbow.projection import categorical_projection
 
 
@@ -40,26 +40,28 @@ def random_obs(rng, n):
     return rng.integers(0, 256, (n, 4, 84, 84), dtype=np.uint8)
 
 
-def fill(agent, transitions, seed=123):
+def fill(replay: ReplayBuffer, transitions: int, seed: int = 123) -> None:
     """Write ``transitions`` sampleable transitions (episodes of 20 steps, each ended)."""
-    rng = np.random.default_rng(seed + len(agent.replay))
+    rng = np.random.default_rng(seed + len(replay))
     while transitions > 0:
         length = min(20, transitions)
-        handle = agent.replay.start_episode(random_obs(rng, 1)[0])
+        handle = replay.start_episode(random_obs(rng, 1)[0])
         for t in range(length):
             done = t == length - 1
-            agent.replay.add(handle, t % 4, float(rng.normal()), random_obs(rng, 1)[0], done, False)
+            replay.add(handle, t % 4, float(rng.normal()), random_obs(rng, 1)[0], done, False)
         transitions -= length
 
 
-def filled_agent(config=SMALL, seed=0, transitions=60):
+def filled_agent(config=SMALL, seed=0, transitions=60) -> tuple[RainbowAgent, ReplayBuffer]:
+    """An agent and its replay (the loop's, built by ``replay_for``) holding ``transitions``."""
     agent = RainbowAgent(config, num_actions=4, device="cpu", seed=seed)
-    fill(agent, transitions)
-    return agent
+    replay = replay_for(agent)
+    fill(replay, transitions)
+    return agent, replay
 
 
 def test_act_is_batched_and_greedy_is_deterministic():
-    agent = filled_agent()
+    agent, _ = filled_agent()
     obs = random_obs(np.random.default_rng(0), 5)
     actions = agent.act(obs)
     assert actions.shape == (5,) and actions.dtype == np.int64 and ((actions >= 0) & (actions < 4)).all()
@@ -88,11 +90,11 @@ def test_epsilon_greedy_explores_when_noisy_is_off():
     ],
 )
 def test_learn_lowers_the_loss_on_a_fixed_batch(changes):
-    agent = filled_agent(SMALL.replace(noisy=False, **changes))
-    batch = agent.replay.sample(16)
-    first = agent.learn(batch)["loss"]
+    agent, replay = filled_agent(SMALL.replace(noisy=False, **changes))
+    batch = replay.sample(16)
+    first = agent.learn(batch).metrics["loss"]
     for _ in range(20):
-        last = agent.learn(batch)["loss"]
+        last = agent.learn(batch).metrics["loss"]
     if agent.config.distributional:
         assert last < first - 0.1, "cross-entropy (its floor is the target's entropy) did not fall"
     else:
@@ -100,10 +102,10 @@ def test_learn_lowers_the_loss_on_a_fixed_batch(changes):
     assert agent.updates == 21
 
 
-def test_learn_writes_kl_priorities_of_the_sampled_transitions():
+def test_learn_reports_kl_priorities_that_learn_from_writes_into_the_replay():
     config = SMALL.replace(noisy=False, priority_alpha=0.5, priority_epsilon=0.1)
-    agent = filled_agent(config)
-    batch = agent.replay.sample(16)
+    agent, replay = filled_agent(config)
+    batch = replay.sample(16)
     with torch.no_grad():
         log_p = agent.online(torch.from_numpy(batch.obs))[torch.arange(16), torch.from_numpy(batch.actions)]
         next_obs = torch.from_numpy(batch.next_obs)
@@ -113,8 +115,10 @@ def test_learn_writes_kl_priorities_of_the_sampled_transitions():
             next_p, torch.from_numpy(batch.returns), torch.from_numpy(batch.discounts), agent.online.support
         )
         kl = torch.where(target > 0, target * (target.log() - log_p), torch.zeros(())).sum(-1)
-    agent.learn(batch)
-    written = agent.replay.tree.get(batch.indices)
+    update = agent.learn(batch)
+    np.testing.assert_allclose(update.priorities, kl.numpy(), rtol=1e-4, atol=1e-6)
+    replay.update_priorities(batch.indices, update.priorities)
+    written = replay.tree.get(batch.indices)
     expected = (kl.numpy().astype(np.float64) + 0.1) ** 0.5
     np.testing.assert_allclose(written, expected, rtol=1e-4)
     cross_entropy = -(target * log_p).sum(-1)
@@ -123,74 +127,90 @@ def test_learn_writes_kl_priorities_of_the_sampled_transitions():
 
 def test_scalar_priorities_are_the_absolute_td_error():
     config = SMALL.replace(noisy=False, distributional=False, double_q=False, priority_epsilon=0.1)
-    agent = filled_agent(config)
-    batch = agent.replay.sample(16)
+    agent, replay = filled_agent(config)
+    batch = replay.sample(16)
     rows = torch.arange(16)
     with torch.no_grad():
         q = agent.online(torch.from_numpy(batch.obs))[rows, torch.from_numpy(batch.actions)]
         next_q = agent.target(torch.from_numpy(batch.next_obs)).max(1).values
         td = torch.from_numpy(batch.returns) + torch.from_numpy(batch.discounts) * next_q - q
-    agent.learn(batch)
-    expected = (td.abs().numpy().astype(np.float64) + 0.1) ** config.priority_alpha
-    np.testing.assert_allclose(agent.replay.tree.get(batch.indices), expected, rtol=1e-4)
+    np.testing.assert_allclose(agent.learn(batch).priorities, td.abs().numpy(), rtol=1e-4, atol=1e-6)
+
+
+def test_learn_from_samples_learns_and_writes_priorities_into_the_loops_replay():
+    """learn_from(replay) is exactly: sample at the agent's step, learn, write the batch's priorities."""
+    config = SMALL.replace(noisy=False, priority_alpha=0.5)
+    agent, replay = filled_agent(config, seed=3)
+    by_hand, by_hand_replay = filled_agent(config, seed=3)
+    metrics = agent.learn_from(replay)
+    batch = by_hand_replay.sample(config.batch_size, step=by_hand.steps)
+    update = by_hand.learn(batch)
+    by_hand_replay.update_priorities(batch.indices, update.priorities)
+    assert metrics == update.metrics
+    np.testing.assert_array_equal(replay.tree.get(np.arange(60)), by_hand_replay.tree.get(np.arange(60)))
+    assert not np.allclose(replay.tree.get(batch.indices), 1.0), "the sampled transitions' priorities moved"
 
 
 def test_learning_starts_at_a_replay_size_then_follows_the_agent_steps():
     config = SMALL.replace(learning_starts_transitions=40, update_period_steps=4, target_update_steps=8)
-    agent = filled_agent(config, transitions=30)
-    assert agent.learn_on_schedule(12) == [] and not agent.learning_started  # 30 < 40 in the replay
-    fill(agent, 10)
-    counts = [len(agent.learn_on_schedule(3)) for _ in range(6)]
+    agent, replay = filled_agent(config, transitions=30)
+    assert agent.learn_on_schedule(replay, 12) == [] and not agent.learning_started  # 30 < 40 in the replay
+    fill(replay, 10)
+    counts = [len(agent.learn_on_schedule(replay, 3)) for _ in range(6)]
     # learning starts at the first call that finds 40 transitions (steps 12 -> 15); from there one
     # update every 4 steps: 3, 6, 9, 12, 15, 18 steps after the start give 0, 1, 2, 3, 3, 4 in all
     assert counts == [0, 1, 1, 1, 0, 1]
     assert (agent.learning_start_step, agent.learning_start_replay_size) == (12, 40)
     assert agent.steps == 30 and agent.updates == 4
-    synced = filled_agent(config, transitions=40)
-    synced.learn_on_schedule(7)
-    synced.learn()
+    synced, synced_replay = filled_agent(config, transitions=40)
+    synced.learn_on_schedule(synced_replay, 7)
+    synced.learn_from(synced_replay)
     assert not torch.equal(synced.online.hidden.weight_mu, synced.target.hidden.weight_mu)
-    synced.learn_on_schedule(1)
+    synced.learn_on_schedule(synced_replay, 1)
     assert torch.equal(synced.online.hidden.weight_mu, synced.target.hidden.weight_mu)
 
 
 def test_updates_due_while_the_replay_holds_less_than_a_batch_are_made_up():
     config = SMALL.replace(learning_starts_transitions=2, update_period_steps=1, batch_size=16)
-    agent = filled_agent(config, transitions=5)
-    assert agent.learn_on_schedule(10) == [] and agent.updates_owed == 10
-    fill(agent, 20)
-    assert len(agent.learn_on_schedule(3)) == 13 and agent.updates_owed == 0
+    agent, replay = filled_agent(config, transitions=5)
+    assert agent.learn_on_schedule(replay, 10) == [] and agent.updates_owed == 10
+    fill(replay, 20)
+    assert len(agent.learn_on_schedule(replay, 3)) == 13 and agent.updates_owed == 0
 
 
 def test_same_seed_gives_same_actions_and_updates():
     runs = []
     for _ in range(2):
-        agent = filled_agent(seed=5)
+        agent, replay = filled_agent(seed=5)
         obs = random_obs(np.random.default_rng(1), 3)
-        runs.append(([agent.act(obs) for _ in range(3)], [agent.learn()["loss"] for _ in range(3)]))
+        losses = [agent.learn_from(replay)["loss"] for _ in range(3)]
+        runs.append(([agent.act(obs) for _ in range(3)], losses))
     np.testing.assert_array_equal(np.array(runs[0][0]), np.array(runs[1][0]))
     assert runs[0][1] == runs[1][1]
 
 
 def test_state_dict_round_trips_exactly_with_weights_only_load():
-    agent = filled_agent(seed=1)
+    agent, replay = filled_agent(seed=1)
     for _ in range(3):
-        agent.learn()
+        agent.learn_from(replay)
     obs = random_obs(np.random.default_rng(2), 6)
     agent.act(obs)
     buffer = io.BytesIO()
-    torch.save(agent.state_dict(include_replay=True), buffer)
+    torch.save({"agent": agent.state_dict(), "replay": replay.state_dict()}, buffer)
     buffer.seek(0)
+    saved = torch.load(buffer, weights_only=True)
     restored = RainbowAgent(SMALL, num_actions=4, device="cpu", seed=99)
-    restored.load_state_dict(torch.load(buffer, weights_only=True))
+    restored.load_state_dict(saved["agent"])
+    restored_replay = replay_for(restored)
+    restored_replay.load_state_dict(saved["replay"])
     np.testing.assert_array_equal(restored.act(obs, greedy=True), agent.act(obs, greedy=True))
     np.testing.assert_array_equal(restored.act(obs), agent.act(obs))
-    assert restored.learn() == agent.learn()
+    assert restored.learn_from(restored_replay) == agent.learn_from(replay)
     assert (restored.steps, restored.updates) == (agent.steps, agent.updates)
 
 
 def test_checkpoint_for_another_action_count_is_rejected():
-    state = filled_agent().state_dict()
+    state = filled_agent()[0].state_dict()
     with pytest.raises(RainbowError, match="actions"):
         RainbowAgent(SMALL, num_actions=6, device="cpu").load_state_dict(state)
 
@@ -209,20 +229,20 @@ def test_cuda_request_without_cuda_says_so():
 
 
 def test_bf16_autocast_switch_stays_close_to_fp32():
-    fp32 = filled_agent(SMALL.replace(noisy=False))
-    bf16 = filled_agent(SMALL.replace(noisy=False, amp_bf16=True))
-    batch = fp32.replay.sample(16)
-    assert bf16.learn(batch)["loss"] == pytest.approx(fp32.learn(batch)["loss"], rel=0.02)
+    fp32, fp32_replay = filled_agent(SMALL.replace(noisy=False))
+    bf16, _ = filled_agent(SMALL.replace(noisy=False, amp_bf16=True))
+    batch = fp32_replay.sample(16)
+    assert bf16.learn(batch).metrics["loss"] == pytest.approx(fp32.learn(batch).metrics["loss"], rel=0.02)
     assert not RainbowConfig().amp_bf16, "the default must stay fp32"
 
 
 def test_channels_last_default_learns_as_the_contiguous_layout():
     assert RainbowConfig().channels_last, "channels_last is the default (docs/architecture.md, Speed)"
-    channels_last = filled_agent(SMALL)
-    contiguous = filled_agent(SMALL.replace(channels_last=False))
+    channels_last, channels_last_replay = filled_agent(SMALL)
+    contiguous, _ = filled_agent(SMALL.replace(channels_last=False))
     for _ in range(3):
-        batch = channels_last.replay.sample(16)
-        metrics, reference = channels_last.learn(batch), contiguous.learn(batch)
+        batch = channels_last_replay.sample(16)
+        metrics, reference = channels_last.learn(batch).metrics, contiguous.learn(batch).metrics
         assert metrics["loss"] == pytest.approx(reference["loss"], rel=1e-4)
     for name, tensor in channels_last.online.state_dict().items():
         torch.testing.assert_close(tensor, contiguous.online.state_dict()[name], rtol=1e-4, atol=1e-5)
@@ -233,13 +253,13 @@ def test_random_warmup_acts_uniformly_until_learning_starts() -> None:
         noisy=False, epsilon_start=0.0, epsilon_final=0.0, learning_starts_transitions=50, random_warmup=True
     )
     obs = random_obs(np.random.default_rng(0), 1)
-    warm = filled_agent(config, transitions=40)
+    warm, warm_replay = filled_agent(config, transitions=40)
     counts = np.bincount(np.concatenate([warm.act(obs) for _ in range(400)]), minlength=4)
     assert counts.min() > 60, counts  # uniform: about 100 each
-    warm.learn_on_schedule(50)
+    warm.learn_on_schedule(warm_replay, 50)
     assert not warm.learning_started  # 50 agent steps, but only 40 transitions in the replay
-    fill(warm, 10)
-    warm.learn_on_schedule(1)
+    fill(warm_replay, 10)
+    warm.learn_on_schedule(warm_replay, 1)
     assert len({int(warm.act(obs)[0]) for _ in range(50)}) == 1  # learning has started: greedy
     cold = RainbowAgent(config.replace(random_warmup=False), num_actions=4, device="cpu", seed=0)
     assert len({int(cold.act(obs)[0]) for _ in range(50)}) == 1

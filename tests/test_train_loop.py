@@ -8,7 +8,7 @@ import signal
 import numpy as np
 import pytest
 
-from rainbow.agent import RainbowAgent
+from rainbow.agent import RainbowAgent, replay_for
 from rainbow.config import get_preset
 from sonic_rgc.curricula.base import TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum
@@ -92,6 +92,7 @@ def run_loop(
     with EnvWorkers(factory, num_envs=num_envs, seed=5) as workers:
         loop = TrainingLoop(
             agent=agent,
+            replay=replay_for(agent),
             curriculum=curriculum,
             workers=workers,
             counters=Counters(),
@@ -212,6 +213,7 @@ def test_evaluation_episodes_can_be_cut_short() -> None:
     with EnvWorkers(ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS), num_envs=2, seed=5) as workers:
         loop = TrainingLoop(
             agent=agent,
+            replay=replay_for(agent),
             curriculum=curriculum,
             workers=workers,
             counters=Counters(),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from rainbow import RainbowAgent, RainbowConfig
+from rainbow import RainbowAgent, RainbowConfig, replay_for
 from sonic_rgc.train.scoring import episode_score
 from sonic_rgc.train.staging import StagedEpisode
 
@@ -38,24 +38,23 @@ def episode(seed: int, length: int, truncated: bool = False) -> StagedEpisode:
 def test_the_score_is_the_mean_error_of_the_episode_as_the_replay_holds_it(kind: str) -> None:
     torch.manual_seed(0)
     agent = RainbowAgent(CONFIG, num_actions=7, device="cpu", seed=1)
+    replay = replay_for(agent)  # a replay as the loop builds it: the same n-step windows and scaling
     played = episode(2, 9)
-    played.write_to(agent.replay)  # the learner's own replay: the same n-step windows and scaling
-    batch = agent.replay.transitions(agent.replay.sampleable_indices())
+    played.write_to(replay)
+    batch = replay.transitions(replay.sampleable_indices())
     assert len(batch.actions) == 9
     expected = float(agent.transition_errors(batch, kind).mean())
     assert episode_score(agent, played, kind) == pytest.approx(expected, rel=1e-6)
     assert episode_score(agent, episode(3, 9), kind) != pytest.approx(expected)
 
 
-def test_kl_errors_are_the_priorities_the_learn_step_writes() -> None:
+def test_kl_errors_are_the_priorities_an_update_reports() -> None:
     agent = RainbowAgent(CONFIG, num_actions=7, device="cpu", seed=1)
-    episode(4, 30).write_to(agent.replay)
-    batch = agent.replay.sample(8)
+    replay = replay_for(agent)
+    episode(4, 30).write_to(replay)
+    batch = replay.sample(8)
     errors = agent.transition_errors(batch, "kl")
-    agent.learn(batch)
-    c = agent.config
-    expected = (errors.astype(np.float64) + c.priority_epsilon) ** c.priority_alpha
-    np.testing.assert_allclose(agent.replay.tree.get(batch.indices), expected, rtol=1e-4)
+    np.testing.assert_allclose(agent.learn(batch).priorities, errors, rtol=1e-4, atol=1e-6)
 
 
 def test_a_truncated_episode_is_scored_like_any_other() -> None:

@@ -13,22 +13,24 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import time
 from collections.abc import Callable
 
 import numpy as np
 import torch
 
-from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig
+from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig, Replay
 
 OBS_DIM, ACTION_DIM, REPLAY_SIZE = 3, 1, 10_000
 
 
 class PlainDDPGUpdate:
-    """The DDPG update written plainly, from a copy of ``agent``'s networks, replay and generator
-    (so its updates are the agent's, up to floating-point rounding: a test checks it)."""
+    """The DDPG update written plainly, from a copy of ``agent``'s networks and generator and of the
+    ``replay`` it learns from (so its updates are the agent's, up to floating-point rounding: a test
+    checks it)."""
 
-    def __init__(self, agent: DDPGAgent):
+    def __init__(self, agent: DDPGAgent, replay: Replay):
         cfg = self.config = agent.config
         self.actor, self.critic = copy.deepcopy(agent.actor), copy.deepcopy(agent.critic)
         self.actor_target = copy.deepcopy(agent.actor_target)
@@ -40,7 +42,7 @@ class PlainDDPGUpdate:
             [{"params": weights, "weight_decay": cfg.critic_weight_decay}, {"params": biases}],
             lr=cfg.critic_lr,
         )
-        rows = agent.replay.rows[: agent.replay.size]
+        rows = replay.rows[: replay.size]
         o, a = agent.obs_dim, agent.action_dim
         self.obs, self.action, self.reward = (
             rows[:, :o].copy(),
@@ -72,14 +74,17 @@ class PlainDDPGUpdate:
         return critic_loss.item()
 
 
-def filled_agent(config: DDPGConfig | None = None, seed: int = 0, size: int = REPLAY_SIZE) -> DDPGAgent:
-    """An agent whose replay holds ``size`` random pendulum-like transitions."""
+def filled_agent(
+    config: DDPGConfig | None = None, seed: int = 0, size: int = REPLAY_SIZE
+) -> tuple[DDPGAgent, Replay]:
+    """An agent and a replay of ``size`` random pendulum-like transitions for it to learn from."""
     agent = DDPGAgent(OBS_DIM, ACTION_DIM, config, seed=seed)
+    replay = Replay(OBS_DIM, ACTION_DIM, agent.config.replay_capacity)
     rng = np.random.default_rng(seed)
     for _ in range(size):
-        agent.add(rng.uniform(-1, 1, OBS_DIM), rng.uniform(-1, 1, ACTION_DIM), float(rng.normal()),
-                  rng.uniform(-1, 1, OBS_DIM), bool(rng.random() < 0.01))  # fmt: skip
-    return agent
+        replay.add(rng.uniform(-1, 1, OBS_DIM), rng.uniform(-1, 1, ACTION_DIM), float(rng.normal()),
+                   rng.uniform(-1, 1, OBS_DIM), bool(rng.random() < 0.01))  # fmt: skip
+    return agent, replay
 
 
 def alternating_block_seconds(fns: list[Callable[[], object]], blocks: int, block_calls: int) -> list[float]:
@@ -100,9 +105,11 @@ def alternating_block_seconds(fns: list[Callable[[], object]], blocks: int, bloc
 def update_rates(blocks: int = 15, block_updates: int = 50) -> dict[str, float]:
     """Updates/s of the agent and of the plain reference at batch 64, measured alternately in this
     process with the current torch thread count, and their ratio (agent / reference)."""
-    agent = filled_agent()
-    plain = PlainDDPGUpdate(agent)
-    agent_s, plain_s = alternating_block_seconds([agent.update, plain.update], blocks, block_updates)
+    agent, replay = filled_agent()
+    plain = PlainDDPGUpdate(agent, replay)
+    agent_s, plain_s = alternating_block_seconds(
+        [functools.partial(agent.update, replay), plain.update], blocks, block_updates
+    )
     return {"agent": 1.0 / agent_s, "reference": 1.0 / plain_s, "ratio": plain_s / agent_s}
 
 

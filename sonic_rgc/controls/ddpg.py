@@ -7,11 +7,12 @@ track is already of order one (cosines, sines, speeds of a few units, positions 
 paper under reproduction calls it optional, and without it acting and learning see the same network
 function (no train/eval mode to keep apart in the state dict).
 
-The agent knows nothing of curricula or tasks: a loop acts (:meth:`DDPGAgent.act`), stores each
-transition (:meth:`DDPGAgent.add`), calls :meth:`DDPGAgent.update` on its own schedule and resets the
-exploration noise at each episode start (:meth:`DDPGAgent.reset_noise`). Evaluation episodes act with
-``explore=False`` and touch neither the noise nor the replay, so RgC's paired evaluations before and
-after training differ only by the updates made in between.
+The agent knows nothing of curricula or tasks, and holds no memory: a loop owns the :class:`Replay`,
+acts (:meth:`DDPGAgent.act`), stores each transition (:meth:`Replay.add`), calls
+:meth:`DDPGAgent.update` with its replay on its own schedule and resets the exploration noise at each
+episode start (:meth:`DDPGAgent.reset_noise`). Evaluation episodes act with ``explore=False`` and
+touch neither the noise nor the replay, so RgC's paired evaluations before and after training differ
+only by the updates made in between.
 
 Speed. At these sizes (a 400-300 MLP, batch 64) an update is a few small matrix products, so the time
 goes to per-operator overhead. One update is: one gather of the batch from a single contiguous numpy
@@ -23,10 +24,10 @@ Torch's thread count is the caller's: at these sizes one thread is fastest on a 
 prints both), and setting it is a process-wide choice the agent should not make behind a loop's back.
 Subnormal floats are flushed to zero (``DDPGConfig.flush_denormal``, measured there).
 
-``state_dict`` / ``load_state_dict`` are exact: networks, targets, both optimizers, the replay
-(optional), the OU noise's state, the sampling generator and the update count, so a restored agent
-takes the same next actions and makes the same next updates. Everything is tensors and primitives, so
-the dict loads with ``torch.load(weights_only=True)``.
+``state_dict`` / ``load_state_dict`` are exact: networks, targets, both optimizers, the OU noise's
+state, the sampling generator and the update count, so a restored agent, given the restored replay
+(:meth:`Replay.state_dict`), takes the same next actions and makes the same next updates. Everything
+is tensors and primitives, so the dicts load with ``torch.load(weights_only=True)``.
 """
 
 from __future__ import annotations
@@ -208,13 +209,40 @@ class Replay:
 
     def split(self, batch: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """The columns of a gathered batch: obs, action, reward, next_obs, not_done (views)."""
-        o, a = self.obs_dim, self.action_dim
-        return (batch[:, :o], batch[:, o : o + a], batch[:, o + a], batch[:, o + a + 1 : 2 * o + a + 1],
-                batch[:, -1])  # fmt: skip
+        return split_rows(batch, self.obs_dim, self.action_dim)
+
+    def rows_of(
+        self, transitions: list[tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]]
+    ) -> np.ndarray:
+        """Transitions ``(obs, action, reward, next_obs, terminated)`` as rows (one float32 row each),
+        for :meth:`DDPGAgent.td_errors` and :meth:`add_rows`."""
+        rows = np.zeros((len(transitions), self.width), dtype=np.float32)
+        for row, transition in zip(rows, transitions, strict=True):
+            self.write_row(row, *transition)
+        return rows
+
+    def state_dict(self) -> dict[str, Any]:
+        """The stored rows and the ring's position (tensors and primitives)."""
+        rows = torch.from_numpy(self.rows[: self.size].copy())
+        return {"rows": rows, "size": self.size, "position": self.position}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output into this ring (of the same width)."""
+        size = int(state["size"])
+        self.rows[:size] = state["rows"].numpy()  # rows past size are never sampled
+        self.size, self.position = size, int(state["position"])
+
+
+def split_rows(batch: torch.Tensor, obs_dim: int, action_dim: int) -> tuple[torch.Tensor, ...]:
+    """The columns of replay rows: obs, action, reward, next_obs, not_done (views)."""
+    o, a = obs_dim, action_dim
+    return (batch[:, :o], batch[:, o : o + a], batch[:, o + a], batch[:, o + a + 1 : 2 * o + a + 1],
+            batch[:, -1])  # fmt: skip
 
 
 class DDPGAgent:
-    """DDPG: a deterministic actor, a Q critic, their soft targets, a replay and OU noise; seeded.
+    """DDPG: a deterministic actor, a Q critic, their soft targets and OU noise; seeded. It learns from
+    the loop's :class:`Replay` (:meth:`update`).
 
     Actions are in [-1, 1] per actuator (the controls envs scale them to torques and forces).
     """
@@ -259,7 +287,6 @@ class DDPGAgent:
         self._actor_params = list(self.actor.parameters())
         self._online = [*self._actor_params, *self.critic.parameters()]
         self._targets = [*self.actor_target.parameters(), *self.critic_target.parameters()]
-        self.replay = Replay(obs_dim, action_dim, cfg.replay_capacity)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 1]))
         self.noise = np.zeros(action_dim)
         self.updates = 0
@@ -289,30 +316,23 @@ class DDPGAgent:
 
     # --- learning -----------------------------------------------------------------------------------
 
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
-            terminated: bool) -> None:  # fmt: skip
-        """Store one transition; ``terminated`` (not a truncation) stops the bootstrap."""
-        self.replay.add(obs, action, reward, next_obs, terminated)
-
-    def add_rows(self, rows: np.ndarray) -> None:
-        """Store transitions already laid out as replay rows (:meth:`transition_rows`), in order."""
-        self.replay.add_rows(rows)
-
-    def update(self) -> dict[str, float]:
-        """One DDPG update on a uniform minibatch: critic step, actor step, soft target updates.
+    def update(self, replay: Replay) -> dict[str, float]:
+        """One DDPG update on a uniform minibatch of ``replay``: critic step, actor step, soft target
+        updates. The minibatch is drawn from the agent's own generator, so the agent's state and the
+        replay's contents fix the update.
 
         Returns the critic's loss and the actor's (``-mean Q``, without the pre-tanh penalty) as floats.
         The replay must hold at least one batch: when a loop starts learning is the loop's choice.
         """
         cfg = self.config
-        if self.replay.size < cfg.batch_size:
+        if replay.size < cfg.batch_size:
             raise RuntimeError(
-                f"DDPGAgent.update: the replay holds {self.replay.size} transitions, fewer than a batch "
+                f"DDPGAgent.update: the replay holds {replay.size} transitions, fewer than a batch "
                 f"({cfg.batch_size}); store more before updating"
             )
-        indices = self.rng.integers(0, self.replay.size, size=cfg.batch_size)
-        batch = torch.from_numpy(self.replay.rows[indices]).to(self.device, non_blocking=True)
-        obs, action, reward, next_obs, not_done = self.replay.split(batch)
+        indices = self.rng.integers(0, replay.size, size=cfg.batch_size)
+        batch = torch.from_numpy(replay.rows[indices]).to(self.device, non_blocking=True)
+        obs, action, reward, next_obs, not_done = split_rows(batch, self.obs_dim, self.action_dim)
         with torch.no_grad():
             target = reward + cfg.gamma * not_done * self.critic_target(next_obs, self.actor_target(next_obs))
         critic_loss = F.mse_loss(self.critic(obs, action), target)
@@ -335,30 +355,21 @@ class DDPGAgent:
 
     def td_errors(self, rows: np.ndarray) -> np.ndarray:
         """The absolute one-step TD error ``|r + gamma Q'(s', mu'(s')) - Q(s, a)|`` of each transition
-        (rows laid out as the replay's, see :meth:`transition_rows`), without gradients: PLR's
+        (rows laid out as the replay's, see :meth:`Replay.rows_of`), without gradients: PLR's
         ``"td_abs"`` learning-potential score of an episode is their mean."""
         cfg = self.config
         with torch.no_grad():
             batch = torch.from_numpy(np.ascontiguousarray(rows, dtype=np.float32)).to(self.device)
-            obs, action, reward, next_obs, not_done = self.replay.split(batch)
+            obs, action, reward, next_obs, not_done = split_rows(batch, self.obs_dim, self.action_dim)
             target = reward + cfg.gamma * not_done * self.critic_target(next_obs, self.actor_target(next_obs))
             return (target - self.critic(obs, action)).abs().cpu().numpy().astype(np.float64)
 
-    def transition_rows(
-        self, transitions: list[tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]]
-    ) -> np.ndarray:
-        """Transitions ``(obs, action, reward, next_obs, terminated)`` as replay rows (one float32 row
-        each), for :meth:`td_errors` and :meth:`add_rows`."""
-        rows = np.zeros((len(transitions), self.replay.width), dtype=np.float32)
-        for row, transition in zip(rows, transitions, strict=True):
-            self.replay.write_row(row, *transition)
-        return rows
-
     # --- state --------------------------------------------------------------------------------------
 
-    def state_dict(self, *, include_replay: bool = True) -> dict[str, Any]:
-        """Everything needed to continue exactly (see the module docstring); tensors and primitives."""
-        state: dict[str, Any] = {
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly but the replay, which is the loop's (see the module
+        docstring); tensors and primitives."""
+        return {
             "version": STATE_VERSION,
             "config": dataclasses.asdict(self.config),
             "dims": [self.obs_dim, self.action_dim],
@@ -371,19 +382,11 @@ class DDPGAgent:
             "rng": self.rng.bit_generator.state,
             "noise": [float(x) for x in self.noise],
             "updates": self.updates,
-            "replay": None,
         }
-        if include_replay:
-            state["replay"] = {
-                "rows": torch.from_numpy(self.replay.rows[: self.replay.size].copy()),
-                "size": self.replay.size,
-                "position": self.replay.position,
-            }
-        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`'s output; a state of another version, config or size is refused.
-        A state saved without its replay leaves this agent's replay as it is."""
+        (A replay saved inside the state, as older checkpoints hold it, is the loop's to restore.)"""
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
             raise CheckpointError(
                 f"DDPG state: expected version {STATE_VERSION}, got {state.get('version')!r}"
@@ -406,8 +409,3 @@ class DDPGAgent:
         self.rng = rng
         self.noise = np.asarray(state["noise"], dtype=np.float64)
         self.updates = int(state["updates"])
-        replay = state.get("replay")
-        if replay is not None:
-            size = int(replay["size"])
-            self.replay.rows[:size] = replay["rows"].numpy()  # rows past size are never sampled
-            self.replay.size, self.replay.position = size, int(replay["position"])

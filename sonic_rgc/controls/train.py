@@ -37,7 +37,7 @@ import numpy as np
 
 from rainbow.schedule import UpdateSchedule
 from sonic_rgc.controls.config import ControlsConfig
-from sonic_rgc.controls.ddpg import DDPGAgent
+from sonic_rgc.controls.ddpg import DDPGAgent, Replay
 from sonic_rgc.controls.envs import TaskEnv, make_env
 from sonic_rgc.controls.evaluation import play_test_grid, rows_csv, write_evaluation
 from sonic_rgc.curricula import Curriculum, Round, RoundOutcome, make_curriculum
@@ -84,6 +84,8 @@ class ControlsTrainer:
         self.env: TaskEnv = make_env(config.task)
         obs_dim, action_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]
         self.agent = DDPGAgent(obs_dim, action_dim, config.ddpg, seed=config.seed)
+        self.replay = Replay(obs_dim, action_dim, config.ddpg.replay_capacity)
+        """The training transitions the agent learns from (the loop's, not the agent's)."""
         self.curriculum: Curriculum = make_curriculum(
             config.curriculum_name, config.task_space(), config.seed, config.curriculum_options
         )
@@ -166,7 +168,7 @@ class ControlsTrainer:
         kept = self.curriculum.select(round_, returns) if staged else [True] * len(returns)
         for keep, transitions in zip(kept, episodes, strict=True):
             if staged and keep:
-                self.agent.add_rows(self.agent.transition_rows(transitions))
+                self.replay.add_rows(self.replay.rows_of(transitions))
                 self.state.transitions_committed += len(transitions)
             elif staged:
                 self.state.transitions_discarded += len(transitions)
@@ -177,7 +179,7 @@ class ControlsTrainer:
         scores: tuple[float, ...] = ()
         if self.curriculum.episode_score is not None:
             scores = tuple(
-                float(self.agent.td_errors(self.agent.transition_rows(t)).mean()) for t in episodes
+                float(self.agent.td_errors(self.replay.rows_of(t)).mean()) for t in episodes
             )
         eval_steps = sum(steps for _, steps in pre) + sum(steps for _, steps in post)
         self.state.eval_steps += eval_steps
@@ -221,7 +223,7 @@ class ControlsTrainer:
             next_obs, reward, terminated, truncated, _ = self.env.step(action)
             transitions.append((obs, action, float(reward), next_obs, bool(terminated)))
             if not stage:
-                agent.add(obs, action, float(reward), next_obs, bool(terminated))
+                self.replay.add(obs, action, float(reward), next_obs, bool(terminated))
                 state.transitions_written += 1
             state.train_steps += 1
             total += float(reward)
@@ -232,8 +234,8 @@ class ControlsTrainer:
 
     def _learn_on_schedule(self) -> None:
         """Count one training step and make the updates that fall due (the equal-learning rule)."""
-        for _ in range(self.schedule.advance(1, self.agent.replay.size).updates):
-            self.agent.update()
+        for _ in range(self.schedule.advance(1, self.replay.size).updates):
+            self.agent.update(self.replay)
 
     def _evaluate(self, task: dict[str, Any], seed: int) -> tuple[float, int]:
         """One greedy episode (stores nothing, updates nothing): its return and steps."""
@@ -265,7 +267,8 @@ class ControlsTrainer:
             self.run.checkpoint,
             {
                 "kind": "controls",
-                "agent": self.agent.state_dict(include_replay=True),
+                "agent": self.agent.state_dict(),
+                "replay": self.replay.state_dict(),
                 "curriculum": self.curriculum.state_dict(),
                 "loop": self.state.to_dict(),
                 "schedule": self.schedule.state_dict(),
@@ -277,6 +280,10 @@ class ControlsTrainer:
         if data.get("kind") != "controls":
             raise CheckpointError(f"{self.run.checkpoint} is not a controls checkpoint")
         self.agent.load_state_dict(data["agent"])
+        replay = data.get("replay", data["agent"].get("replay"))  # older checkpoints: inside the agent's
+        if replay is None:
+            raise CheckpointError(f"{self.run.checkpoint} holds no replay; delete it to retrain the run")
+        self.replay.load_state_dict(replay)
         self.curriculum.load_state_dict(data["curriculum"])
         self.state = LoopState(**data["loop"])
         self.schedule.load_state_dict(data["schedule"])
@@ -306,13 +313,13 @@ class ControlsTrainer:
                 "transitions_written": state.transitions_written,
                 "transitions_committed": state.transitions_committed,
                 "transitions_discarded": state.transitions_discarded,
-                "replay_size": self.agent.replay.size,
+                "replay_size": self.replay.size,
             },
             train_seconds=round(state.seconds, 2),
             test_seconds=round(time.perf_counter() - started, 2),
         )
         save_checkpoint(
-            self.run.agent, {"kind": "controls-agent", "agent": self.agent.state_dict(include_replay=False)}
+            self.run.agent, {"kind": "controls-agent", "agent": self.agent.state_dict()}
         )
         atomic_write_json(self.run.metadata, metadata)
         self.run.checkpoint.unlink(missing_ok=True)

@@ -2,7 +2,7 @@
 
 For each preset (``cpu`` and ``contest`` by default), in one run: Joint training on the synthetic
 backend with the real workers, agent and replay, timed over the steps after learning has started;
-then, on the replay that run filled, the learner alone (``agent.learn()`` back to back). The
+then, on the replay that run filled, the learner alone (``agent.learn_from(replay)`` back to back). The
 learner-bound rate is the agent steps per second the updates alone allow at the preset's replay ratio
 (``update_period_steps / seconds per update``); the target is an end-to-end rate of at least 85% of
 it (acting, emulation, replay inserts and logging overlapped or cheap). Beside them, the env-bound
@@ -19,7 +19,7 @@ import time
 
 import torch
 
-from rainbow.agent import RainbowAgent, resolve_device
+from rainbow.agent import RainbowAgent, replay_for, resolve_device
 from rainbow.config import get_preset
 from sonic_rgc.curricula.registry import make_curriculum
 from sonic_rgc.envs import NUM_ACTIONS, EnvFactory, EnvOptions
@@ -69,6 +69,7 @@ def measure(
     config = config.replace(**(overrides or {}))
     split = load_split("sonic1-split1")
     agent = RainbowAgent(config, NUM_ACTIONS, device=device, seed=0)
+    replay = replay_for(agent)
     curriculum = make_curriculum("joint", level_task_space(split), seed=0)
     marks: dict[str, float] = {}
     counters = Counters()
@@ -83,6 +84,7 @@ def measure(
     with EnvWorkers(factory, num_envs, seed=0) as workers:
         loop = TrainingLoop(
             agent=agent,
+            replay=replay,
             curriculum=curriculum,
             workers=workers,
             counters=counters,
@@ -94,10 +96,10 @@ def measure(
         loop.run_to_budget()
         elapsed = time.perf_counter() - marks["start"]
     end_to_end = (counters.train_steps - marks["start_steps"]) / elapsed
-    agent.learn()
+    agent.learn_from(replay)
     start = time.perf_counter()
     for _ in range(learner_updates):
-        agent.learn()
+        agent.learn_from(replay)
     per_update = (time.perf_counter() - start) / learner_updates
     env_rounds = max(50, timed_steps // num_envs)
     env_bound = lockstep_rate(factory, split.train, num_envs, env_rounds, "shm").steps_per_s

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from rainbow.replay import ReplayBuffer
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
 from sonic_rgc.envs.vector import EnvWorkers, StepResult
 from sonic_rgc.levels import Level
@@ -232,6 +233,7 @@ class TrainingLoop:
         self,
         *,
         agent: Any,
+        replay: ReplayBuffer,
         curriculum: Curriculum,
         workers: EnvWorkers,
         counters: Counters,
@@ -244,7 +246,7 @@ class TrainingLoop:
         eval_seed: int = 0,
     ) -> None:
         self.agent = agent
-        self.replay = agent.replay
+        self.replay = replay
         self.curriculum = curriculum
         self.workers = workers
         self.counters = counters
@@ -368,7 +370,7 @@ class TrainingLoop:
         emulate the current one, so learning and env stepping overlap)."""
         if self._pending_train_steps:
             steps, self._pending_train_steps = self._pending_train_steps, 0
-            metrics = self.agent.learn_on_schedule(steps)
+            metrics = self.agent.learn_on_schedule(self.replay, steps)
             self.hooks.on_iteration(steps, metrics)
 
     def _count_restarts(self) -> None:

@@ -4,8 +4,9 @@ The curriculum package never sees a network, so the trainer measures the score a
 ``Curriculum.episode_score``: the mean, over the episode's transitions, of the update's own error
 under the current networks (``RainbowAgent.transition_errors``: the KL of the projected n-step target
 against the prediction, or the absolute TD error of the expected Q). The episode is written into a
-scratch replay of its own, so its n-step returns and bootstraps are exactly the ones the learner
-would sample, truncation rules and reward scale included.
+scratch replay built from the learner's own config (``ReplayBuffer.from_config``), so its n-step
+returns and bootstraps are exactly the ones the learner would sample, truncation rules and reward
+scale included.
 """
 
 from __future__ import annotations
@@ -17,17 +18,10 @@ from sonic_rgc.train.staging import StagedEpisode
 
 def episode_score(agent: RainbowAgent, episode: StagedEpisode, kind: str) -> float:
     """The mean ``kind`` error ("kl" or "td_abs") of the episode's transitions, no gradient."""
-    config = agent.config
-    stack, n_step = agent.obs_shape[0], config.n_step
-    scratch = ReplayBuffer(
-        max(len(episode) + (stack + 1) * episode.learner_episodes, ReplayBuffer.min_capacity(stack, n_step)),
-        agent.obs_shape,
-        n_step=n_step,
-        gamma=config.gamma,
-        prioritized=False,
-        bootstrap_on_truncation=config.bootstrap_on_truncation,
-        reward_scale=config.reward_scale,
-    )
+    stack = agent.obs_shape[0]
+    floor = ReplayBuffer.min_capacity(stack, agent.config.n_step)
+    capacity = max(len(episode) + (stack + 1) * episode.learner_episodes, floor)
+    scratch = ReplayBuffer.from_config(agent.config, agent.obs_shape, capacity=capacity, prioritized=False)
     episode.write_to(scratch)
     errors = agent.transition_errors(scratch.transitions(scratch.sampleable_indices()), kind)
     return float(errors.mean()) if errors.size else 0.0

@@ -22,7 +22,7 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from rainbow.agent import RainbowAgent, resolve_device
+from rainbow.agent import RainbowAgent, replay_for, resolve_device
 from rainbow.replay import ReplayBuffer
 from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
@@ -167,18 +167,17 @@ class TrainingSession:
             seeds["curriculum"],
             config.curriculum_options,
         )
+        self.agent = RainbowAgent(
+            config.rainbow,
+            run_action_count(config, split),
+            observation_shape(config.env),
+            device=self.device,
+            seed=seeds["agent"],
+        )
         try:
-            self.agent = RainbowAgent(
-                config.rainbow,
-                run_action_count(config, split),
-                observation_shape(config.env),
-                device=self.device,
-                seed=seeds["agent"],
-            )
+            self.replay = replay_for(self.agent)
         except MemoryError:  # past check_replay_fits only where the kernel refuses to over-commit memory
-            planned = ReplayBuffer.planned_nbytes(
-                config.rainbow.replay_capacity, observation_shape(config.env)
-            )
+            planned = ReplayBuffer.planned_nbytes(config.rainbow.replay_capacity, self.agent.obs_shape)
             raise ConfigError(
                 f"the replay of --rainbow.replay-capacity {config.rainbow.replay_capacity:,} transitions "
                 f"({planned:,} bytes) cannot be allocated: lower --rainbow.replay-capacity or free memory"
@@ -188,6 +187,8 @@ class TrainingSession:
         self.counters = Counters()
         self.next_checkpoint_step = config.checkpoint_interval_steps
         self.elapsed_s = 0.0
+        self._started = time.perf_counter()
+        """When this process's part of the run began (``execute`` sets it again as training starts)."""
         self.quiet = (not sys.stderr.isatty()) if quiet is None else quiet
         self.level_names = [lvl.state for lvl in split.train]
         self.heat_steps: list[int] = []
@@ -203,6 +204,9 @@ class TrainingSession:
         """Load agent, curriculum, counters and records from a checkpoint dict."""
         try:
             self.agent.load_state_dict(checkpoint["agent"])
+            replay = checkpoint.get("replay", checkpoint["agent"].get("replay"))  # older: in the agent's
+            if replay is not None:
+                self.replay.load_state_dict(replay)
             self.curriculum.load_state_dict(checkpoint["curriculum"])
             self.counters = Counters(**checkpoint["counters"])
             self.next_checkpoint_step = int(checkpoint["next_checkpoint_step"])
@@ -215,7 +219,7 @@ class TrainingSession:
         self.worker_seed = derive_seed(self.worker_seed, "resume", self.counters.train_steps)
         CsvRecord.truncate(self.run_dir.episodes, int(records["episodes_bytes"]))
         CsvRecord.truncate(self.run_dir.curriculum, int(records["curriculum_bytes"]))
-        if "replay" not in checkpoint["agent"]:
+        if replay is None:
             self.say(
                 "the checkpoint holds no replay (train with --save-replay to include it): "
                 "the replay refills from scratch"
@@ -352,7 +356,8 @@ class TrainingSession:
             path,
             {
                 "config": self.config.to_dict(),
-                "agent": self.agent.state_dict(include_replay=self.config.save_replay),
+                "agent": self.agent.state_dict(),
+                **({"replay": self.replay.state_dict()} if self.config.save_replay else {}),
                 "curriculum": self.curriculum.state_dict(),
                 "counters": dataclasses.asdict(self.counters),
                 "split": split_csv_text(self.split),  # so an evaluation away from the run knows its levels
@@ -380,7 +385,7 @@ class TrainingSession:
             "transitions_written": c.transitions_written,
             "transitions_committed": c.transitions_committed,
             "transitions_discarded": c.transitions_discarded,
-            "replay_size": len(agent.replay),
+            "replay_size": len(self.replay),
             "worker_restarts": c.worker_restarts,
             "failed_episodes": c.failed_episodes,
         }
@@ -415,6 +420,7 @@ class TrainingSession:
             with EnvWorkers(factory, self.config.num_envs, self.worker_seed) as workers:
                 loop = TrainingLoop(
                     agent=self.agent,
+                    replay=self.replay,
                     curriculum=self.curriculum,
                     workers=workers,
                     counters=self.counters,
