@@ -88,7 +88,8 @@ EPISODE_COLUMNS = (
     "step",
     "eval_step",
     "wall_time_s",
-    "kind",
+    "stage",
+    "round_kind",
     "level",
     "return",
     "length",
@@ -96,10 +97,21 @@ EPISODE_COLUMNS = (
     "index",
     "kept",
 )
-"""Columns of ``episodes.csv``. ``step``: training agent steps when the episode ended; ``kind``: the
-episode's stage, ``train`` or ``pre_eval`` / ``post_eval`` (curriculum evaluations); ``round`` and
-``index``: the curriculum round and the episode's position among that round's episodes of its stage;
-``kept``: whether a training episode entered the replay (EPOpt filters)."""
+"""Columns of ``episodes.csv``. ``step``: training agent steps when the episode ended; ``stage``: where
+in its round the episode was played, ``train`` or ``pre_eval`` / ``post_eval`` (curriculum
+evaluations); ``round_kind``: what sort of round it was (``Round.kind``: ``uniform``, ``adversarial``,
+``bandit``, ...); ``round`` and ``index``: the curriculum round and the episode's position among that
+round's episodes of its stage; ``kept``: whether a training episode entered the replay (EPOpt
+filters). The controls track's episodes.csv names its columns alike (``EPISODE_RECORD_COLUMNS``)."""
+
+EPISODE_RECORD_COLUMNS = ("step", "stage", "round_kind", "round", "return", "length", "kept")
+"""The columns every track's episodes.csv has, with one meaning each (see ``EPISODE_COLUMNS``); a track
+adds its own: the Sonic track the level, its evaluation clock and the episode's index, the controls
+track the task's settings."""
+
+LEGACY_EPISODE_COLUMNS = tuple("kind" if c == "stage" else c for c in EPISODE_COLUMNS if c != "round_kind")
+"""The header of runs written before 2026-12-23 (``kind`` held the stage; no round kind), as the
+committed stores hold it: the readers accept it (``results.load.read_episode_rows``)."""
 
 CURRICULUM_COLUMNS = ("step", "variable", "value", "probability")
 """Columns of ``curriculum.csv``: one row per (log step, task variable, value)."""

@@ -88,9 +88,10 @@ def test_train_writes_the_run_directory(tmp_path: Path, curriculum: str) -> None
     assert (run_dir / "split.csv").read_text().startswith("game,state,set")
     episodes = rows(run_dir / "episodes.csv")
     assert episodes, "no episode was recorded"
-    assert {e["kind"] for e in episodes} >= {"train"}
+    assert {e["stage"] for e in episodes} >= {"train"}
     if curriculum == "rgc":
-        assert {"pre_eval", "post_eval"} <= {e["kind"] for e in episodes}
+        assert {"pre_eval", "post_eval"} <= {e["stage"] for e in episodes}
+        assert {e["round_kind"] for e in episodes} == {"bandit"}  # the round's kind beside each stage
     assert all(e["level"].startswith("SonicTheHedgehog-Genesis-v0/") for e in episodes)
     probs = rows(run_dir / "curriculum.csv")
     assert len({p["value"] for p in probs}) == 13  # sonic1-split1 trains on 13 levels
@@ -194,7 +195,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert final["curriculum"]["rounds_observed"] == final["counters"]["rounds"]
     episodes = rows(run_dir / "episodes.csv")
     assert saved_rows == episodes[: len(saved_rows)]
-    keys = [(e["round"], e["kind"], e["index"]) for e in episodes]
+    keys = [(e["round"], e["stage"], e["index"]) for e in episodes]
     assert len(keys) == len(set(keys)), "episodes after the checkpoint were recorded twice"
     steps = [int(e["step"]) for e in episodes]
     assert steps == sorted(steps)

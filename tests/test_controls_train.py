@@ -4,6 +4,7 @@ evaluations and its two cart-pole bandits, the test grid, resume after SIGKILL, 
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import signal
@@ -22,7 +23,7 @@ from sonic_rgc.controls.evaluation import EPISODES_PER_SETTING, grid_settings
 from sonic_rgc.controls.train import ControlsTrainer, train_agent
 from sonic_rgc.curricula import EPOptOptions, RgCOptions
 from sonic_rgc.errors import ConfigError
-from sonic_rgc.rundir import ControlsRunDir
+from sonic_rgc.rundir import EPISODE_RECORD_COLUMNS, ControlsRunDir
 from sonic_rgc.train.checkpoint import load_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
@@ -72,7 +73,11 @@ def test_every_method_makes_the_same_updates(tmp_path: Path) -> None:
         assert learning["transitions_written"] + staged == learning["train_steps"]
     assert epopt["replay_size"] == 600 + 300
     rows = read_csv(tmp_path / "epopt" / "episodes.csv")
-    adversarial = [r for r in rows if r["kind"] == "adversarial"]
+    assert set(EPISODE_RECORD_COLUMNS) <= set(rows[0]) and "kind" not in rows[0]  # the Sonic track's words
+    assert {r["stage"] for r in rows} == {"train"}
+    ends = [int(r["step"]) for r in rows]  # each episode's own end, on the training clock
+    assert ends == list(itertools.accumulate(int(r["length"]) for r in rows))
+    adversarial = [r for r in rows if r["round_kind"] == "adversarial"]
     assert len(adversarial) == 2 and sum(int(r["kept"]) for r in adversarial) == 1
     for first, second in zip(adversarial[::2], adversarial[1::2], strict=True):
         kept, dropped = (first, second) if first["kept"] == "1" else (second, first)

@@ -36,7 +36,8 @@ def write_run(store: Path, game: str, seed: int, score: float, *, episodes: int 
     run.metadata.write_text(json.dumps({"learning": {"updates": 98_401}}))
     lines = [",".join(EPISODE_COLUMNS)]
     for i, step in enumerate(range(5_000, 100_001, 5_000)):
-        row = [step, 0, step * 0.04, "train", f"ALE/{game}-v5/default", score * step / 1e5, 900, i, 0, 1]
+        level, score_now = f"ALE/{game}-v5/default", score * step / 1e5
+        row = [step, 0, step * 0.04, "train", "uniform", level, score_now, 900, i, 0, 1]
         lines.append(",".join(map(str, row)))
     run.episodes.write_text("\n".join(lines) + "\n")
     levels = run.final_evaluation("train").levels_csv

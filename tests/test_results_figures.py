@@ -131,7 +131,7 @@ def test_played_windows_pool_every_training_episode_per_part_of_the_budget(tmp_p
     runs = [r for r in results.runs if (r.split, r.label) == ("s1", "rgc")]
     assert played_windows(runs, 3) == []  # no episodes.csv written: nothing to pool
     for run, returns in zip(runs[:2], ([10.0, 20.0], [30.0, 50.0]), strict=True):
-        RunDir(run.path).episodes.write_text(
+        RunDir(run.path).episodes.write_text(  # the header of runs before 2026-12-23: ``kind`` is the stage
             "step,kind,return,kept\n"
             f"100,train,{returns[0]},1\n250,train,{returns[1]},0\n260,eval_pre,999,1\n900,train,{returns[1]},1\n"
         )

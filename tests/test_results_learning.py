@@ -36,14 +36,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def write_episodes(run_dir: Path, rows: list[tuple[int, str, float, int]]) -> None:
-    """episodes.csv with (step, kind, return, kept) rows."""
+    """episodes.csv with (step, stage, return, kept) rows."""
     with open(RunDir(run_dir).episodes, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=EPISODE_COLUMNS, lineterminator="\n")
         writer.writeheader()
-        for step, kind, value, kept in rows:
+        for step, stage, value, kept in rows:
             writer.writerow(
-                {"step": step, "eval_step": 0, "wall_time_s": 0, "kind": kind, "level": "G/A.Act1",
-                 "return": value, "length": 10, "round": 0, "index": 0, "kept": kept}
+                {"step": step, "eval_step": 0, "wall_time_s": 0, "stage": stage, "round_kind": "uniform",
+                 "level": "G/A.Act1", "return": value, "length": 10, "round": 0, "index": 0, "kept": kept}
             )  # fmt: skip
 
 

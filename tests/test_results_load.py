@@ -10,8 +10,9 @@ import pytest
 
 from sonic_rgc.results import NotASweepError, ResultsError, load_sweep
 from sonic_rgc.results.errors import DamagedFilesError
+from sonic_rgc.results.load import read_episode_rows
 from sonic_rgc.results.testing import DAMAGED_RUN_FILES, finished_sweep, run_name, write_run, write_sweep
-from sonic_rgc.rundir import RUNS, RunDir
+from sonic_rgc.rundir import EPISODE_COLUMNS, LEGACY_EPISODE_COLUMNS, RUNS, RunDir
 
 
 def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> None:
@@ -232,3 +233,22 @@ def test_a_levels_csv_holding_a_level_the_split_lacks_means_the_split_was_cut(tm
     )  # A.Act2 lost at a row boundary: the training score would be A.Act1's alone
     with pytest.raises(DamagedFilesError, match=r"split.csv lacks level\(s\) .*A.Act2 that the run's"):
         load_sweep(tmp_path)
+
+
+def test_episode_rows_read_in_todays_columns_from_either_header(tmp_path: Path) -> None:
+    """A run's episodes.csv is read with ``stage`` and ``round_kind`` whichever header wrote it: the
+    committed stores' runs, from before 2026-12-23, name the stage ``kind`` and have no round kind."""
+    today, older = tmp_path / "today.csv", tmp_path / "older.csv"
+    today.write_text(",".join(EPISODE_COLUMNS) + "\n300,0,1.5,train,adversarial,G/A.Act1,2.5,30,4,0,1\n")
+    older.write_text(",".join(LEGACY_EPISODE_COLUMNS) + "\n300,0,1.5,post_eval,G/A.Act1,2.5,30,4,0,\n")
+    (row,) = read_episode_rows(today)
+    assert (row["stage"], row["round_kind"], row["step"]) == ("train", "adversarial", "300")
+    (row,) = read_episode_rows(older)
+    assert (row["stage"], row["round_kind"], row["return"]) == ("post_eval", "", "2.5") and "kind" not in row
+    empty = tmp_path / "empty.csv"
+    empty.write_text(",".join(LEGACY_EPISODE_COLUMNS) + "\n")
+    assert read_episode_rows(empty) == []
+    unrelated = tmp_path / "unrelated.csv"
+    unrelated.write_text("step,return\n1,2\n")
+    with pytest.raises(DamagedFilesError, match=r"lacks the column\(s\) stage; it is not a run's episodes"):
+        read_episode_rows(unrelated)

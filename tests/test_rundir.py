@@ -115,3 +115,10 @@ def test_named_level_evaluations_are_named_by_their_levels() -> None:
     for name in (both, many, odd):
         assert re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*-[0-9a-f]{8}", name), name
         assert len(name) <= rundir.NAMED_LEVELS_SLUG + 9
+
+
+def test_episodes_csv_holds_the_columns_every_track_shares_and_the_older_header_maps_onto_it() -> None:
+    assert set(rundir.EPISODE_RECORD_COLUMNS) <= set(rundir.EPISODE_COLUMNS)
+    assert "kind" not in rundir.EPISODE_COLUMNS  # one word per idea: the stage and the round kind apart
+    older = [c if c != "kind" else "stage" for c in rundir.LEGACY_EPISODE_COLUMNS]
+    assert [c for c in rundir.EPISODE_COLUMNS if c != "round_kind"] == older

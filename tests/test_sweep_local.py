@@ -196,7 +196,7 @@ def test_an_interrupted_sweep_resumes_its_runs(tmp_path: Path) -> None:
         assert "--run-dir" in commands[0] and "--resume" in commands[-1], "the first attempt's log is gone"
         if "resuming from" in log:  # killed after its first checkpoint: no episode recorded twice
             episodes = rows(run_dir / "episodes.csv")
-            keys = [(e["round"], e["kind"], e["index"]) for e in episodes]
+            keys = [(e["round"], e["stage"], e["index"]) for e in episodes]
             assert len(keys) == len(set(keys))
     assert any("resuming from step_" in (r / "sweep.log").read_text() for r in interrupted)
 

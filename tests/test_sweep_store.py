@@ -63,7 +63,7 @@ def finished_run(sweep_dir: Path, plan: SweepPlan, spec: RunSpec | None = None, 
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(EPISODE_COLUMNS)
         for step in range(1, 30):
-            writer.writerow([step * 30, 0, step, "train", LEVELS["train"][0], 1.5, 30, step, 0, 1])
+            writer.writerow([step * 30, 0, step, "train", "uniform", LEVELS["train"][0], 1.5, 30, step, 0, 1])
     for level_set in ("train", "test"):  # evaluate.py writes levels.json last: the evaluation is done
         evaluation = root / "eval" / f"final-{level_set}"
         (evaluation / "episodes.csv").write_text("level,episode,return\nx,0,1.0\n")

@@ -155,6 +155,7 @@ class ControlsTrainer:
         staged = self.curriculum.filters(round_)
         returns: list[float] = []
         episodes: list[list[Transition]] = []
+        end_steps: list[int] = []
         train_steps = 0
         for task in round_.train_tasks:
             played = self._train_episode(task, budget, stage=staged)
@@ -163,6 +164,7 @@ class ControlsTrainer:
             episode_return, transitions = played
             returns.append(episode_return)
             episodes.append(transitions)
+            end_steps.append(self.state.train_steps)
             train_steps += len(transitions)
             self.state.train_episodes += 1
         kept = self.curriculum.select(round_, returns) if staged else [True] * len(returns)
@@ -183,16 +185,18 @@ class ControlsTrainer:
             )
         eval_steps = sum(steps for _, steps in pre) + sum(steps for _, steps in post)
         self.state.eval_steps += eval_steps
-        for task, ret, keep, transitions in zip(round_.train_tasks, returns, kept, episodes, strict=True):
+        played = zip(round_.train_tasks, returns, kept, episodes, end_steps, strict=True)
+        for task, ret, keep, transitions, end_step in played:
             self.state.episodes.append(
                 {
+                    "step": end_step,
+                    "stage": "train",
+                    "round_kind": round_.kind,
                     "round": round_.round_id,
-                    "kind": round_.kind,
                     **{k: float(v) for k, v in task.items()},
                     "return": ret,
-                    "steps": len(transitions),
+                    "length": len(transitions),
                     "kept": int(keep),
-                    "train_steps": self.state.train_steps,
                 }
             )
         return RoundOutcome(

@@ -23,8 +23,8 @@ import numpy as np
 from sonic_rgc.fsutil import atomic_write_text
 from sonic_rgc.results.errors import NoResultsError, ResultsError
 from sonic_rgc.results.figures import mean_band, save_figure
-from sonic_rgc.results.load import read_rows
-from sonic_rgc.rundir import EPISODE_COLUMNS, EVAL_LEVEL_COLUMNS, RUNS, RunDir
+from sonic_rgc.results.load import read_episode_rows, read_rows
+from sonic_rgc.rundir import EVAL_LEVEL_COLUMNS, RUNS, RunDir
 
 BASELINES_CSV = "baselines.csv"
 BASELINE_COLUMNS = ("game", "policy", "episodes", "mean_score", "std_score", "min_score", "max_score")
@@ -135,7 +135,8 @@ def read_run(root: Path) -> AtariRun:
             f"{levels_csv}: expected the one game of an Atari 100k run, got {len(levels)} rows"
         )
     (level,) = levels
-    episodes = [r for r in read_rows(run.episodes, EPISODE_COLUMNS) if r["kind"] == "train"]
+    episodes = [r for r in read_episode_rows(run.episodes, ("step", "stage", "return", "wall_time_s"))
+                if r["stage"] == "train"]  # fmt: skip
     steps = np.array([_number(run.episodes, r["step"], "step") for r in episodes])
     scores = np.array([_number(run.episodes, r["return"], "return") for r in episodes])
     minutes = _number(run.episodes, episodes[-1]["wall_time_s"], "wall_time_s") / 60 if episodes else 0.0

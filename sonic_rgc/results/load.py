@@ -288,6 +288,26 @@ def read_rows(path: Path, required: tuple[str, ...]) -> list[Row]:
     return rows
 
 
+def read_episode_rows(path: Path, required: tuple[str, ...] = ("step", "stage", "return")) -> list[Row]:
+    """A run's episodes.csv in today's columns (``EPISODE_COLUMNS``), whichever header wrote it: a run
+    from before 2026-12-23 (``LEGACY_EPISODE_COLUMNS``, as the committed stores hold it) names the
+    stage ``kind`` and has no round kind, read as ``""``. Damage as :func:`read_rows` says it."""
+    rows = read_rows(path, ())
+    header = list(rows[0]) if rows else next(csv.reader(io.StringIO(read_text(path))), [])
+    if "stage" not in header and "kind" in header:
+        for row in rows:
+            row["stage"], row["round_kind"] = row.pop("kind"), ""
+        header = [*("stage" if c == "kind" else c for c in header), "round_kind"]
+    absent = [c for c in required if c not in header]
+    if absent:
+        raise damaged(
+            path,
+            f"lacks the column(s) {', '.join(absent)}; it is not a run's episodes.csv "
+            "(re-run the training that writes it)",
+        )
+    return rows
+
+
 def number(path: Path, row: Row, column: str) -> float:
     """A row's cell as a finite float; a DamagedFilesError naming the line otherwise (NaN and infinity
     included: no score the harness writes is either, and one would poison every mean it enters)."""
@@ -347,8 +367,8 @@ def training_windows(run: RunResult, windows: int, *, kept_only: bool = True) ->
         raise ResultsError(f"{run.name}: config.json has no total_steps")
     sums, counts = [0.0] * windows, [0] * windows
     path = RunDir(run.path).episodes
-    for row in read_rows(path, ("step", "kind", "return")):
-        if row["kind"] != "train" or (kept_only and row.get("kept", "1") != "1"):
+    for row in read_episode_rows(path):
+        if row["stage"] != "train" or (kept_only and row.get("kept", "1") != "1"):
             continue
         k = min(windows - 1, max(0, (count(path, row, "step") - 1) * windows // run.total_steps))
         sums[k] += number(path, row, "return")

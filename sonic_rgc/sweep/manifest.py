@@ -200,11 +200,17 @@ def check_json(relative: str, data: bytes, what: str) -> Any:
 
 
 def check_csv(
-    relative: str, data: bytes, what: str, columns: tuple[str, ...] | None = None
+    relative: str,
+    data: bytes,
+    what: str,
+    columns: tuple[str, ...] | None = None,
+    *,
+    older_headers: tuple[tuple[str, ...], ...] = (),
 ) -> list[list[str]]:
     """The rows of a stored CSV file after its header, or a DamagedRunError: not text, no header (or
-    not ``columns``), a row of another width, or a last line cut short (every writer ends a row with
-    a newline, so a file cut mid-row ends without one)."""
+    not ``columns``, nor one of the ``older_headers`` earlier versions wrote), a row of another width,
+    or a last line cut short (every writer ends a row with a newline, so a file cut mid-row ends
+    without one)."""
     try:
         text = data.decode("utf-8")
         rows = list(csv.reader(io.StringIO(text, newline="")))
@@ -215,7 +221,7 @@ def check_csv(
             f"{what}: {relative} is {'empty' if not rows else 'cut short (its last line has no end)'}"
         )
     header, body = rows[0], rows[1:]
-    if columns is not None and tuple(header) != columns:
+    if columns is not None and tuple(header) != columns and tuple(header) not in older_headers:
         raise DamagedRunError(
             f"{what}: {relative} has the header {','.join(header)[:80]!r}, not {','.join(columns)!r}"
         )

@@ -42,6 +42,7 @@ from sonic_rgc.rundir import (
     EVAL_LEVEL_COLUMNS,
     EVAL_LEVELS_CSV,
     EVAL_LEVELS_JSON,
+    LEGACY_EPISODE_COLUMNS,
     RUNS,
     SWEEP_LOG,
     EvalDir,
@@ -116,12 +117,13 @@ def _check_content(files: dict[str, bytes], what: str) -> None:
     """Parse every file of a run's store copy (see :func:`_read_run`): the CSV files with their headers."""
     columns = {
         _LAYOUT.split.as_posix(): SPLIT_COLUMNS,
-        _LAYOUT.episodes.as_posix(): EPISODE_COLUMNS,
         _LAYOUT.curriculum.as_posix(): CURRICULUM_COLUMNS,
     }
     for name, data in files.items():
         file = PurePosixPath(name).name
-        if name in columns:
+        if name == _LAYOUT.episodes.as_posix():
+            check_csv(name, data, what, EPISODE_COLUMNS, older_headers=(LEGACY_EPISODE_COLUMNS,))
+        elif name in columns:
             check_csv(name, data, what, columns[name])
         elif file == EVAL_LEVELS_CSV:
             check_csv(name, data, what, EVAL_LEVEL_COLUMNS)

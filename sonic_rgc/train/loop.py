@@ -67,6 +67,8 @@ class Episode:
     level: Level
     seed: int | None = None
     """Evaluation episodes: the env (and noise) seed shared by the k-th pre and post episode."""
+    round_kind: str = ""
+    """What sort of round it belongs to (``Round.kind``)."""
 
     @property
     def is_train(self) -> bool:
@@ -145,6 +147,7 @@ class RoundInFlight:
                     i,
                     self._level_of(task),
                     None if self.stage == "train" else evaluation_seed(self._eval_seed, rid, i),
+                    self.round.kind,
                 )
                 for i, task in enumerate(self.tasks[self.stage])
             )
