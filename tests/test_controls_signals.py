@@ -18,6 +18,12 @@ import psutil
 import pytest
 
 from sonic_rgc.rundir import RUNS
+from sonic_rgc.sweep.runner import STOP_GRACE_S
+
+STOPPED_WITHIN_S = STOP_GRACE_S + 10.0
+"""How soon a signalled controls sweep must have exited: its agents get STOP_GRACE_S to stop cleanly,
+then their process groups are killed, and that is the guarantee (a tighter bound measures the
+machine's load beside the rest of the suite, not the stop)."""
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
@@ -85,7 +91,7 @@ def test_a_signalled_controls_sweep_stops_its_agent_starts_no_other_and_resumes(
 
     name = signal.Signals(signum).name
     assert proc.returncode == 128 + signum, stdout + stderr
-    assert seconds < 15, f"took {seconds:.1f} s to stop"
+    assert seconds < STOPPED_WITHIN_S, f"took {seconds:.1f} s to stop"
     assert stderr.splitlines() == [
         f"stopped by {name}: stored agents are kept, none more started; run the same command again to "
         "resume the others"

@@ -20,6 +20,13 @@ import psutil
 import pytest
 
 from sonic_rgc.rundir import RUNS
+from sonic_rgc.sweep.runner import STOP_GRACE_S
+
+STOPPED_WITHIN_S = STOP_GRACE_S + 10.0
+"""How soon a signalled sweep must have exited: its children get STOP_GRACE_S to stop cleanly, then
+their process groups are killed, and that is the guarantee. Idle, the sweep stops in 2.0-2.8 s
+(measured 2026-12-23); beside the rest of the suite on 2 cores a trainer once took 22 s, so a bound
+tighter than the grace measures the machine's load, not the stop."""
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
@@ -165,7 +172,7 @@ def test_sigint_stops_the_running_run_launches_no_queued_one_and_the_command_res
     sweep_dir = tmp_path / "sweep"
     proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGINT, during=RUN_NAMES[0])
     assert proc.returncode == 130, stderr
-    assert seconds < 15, f"took {seconds:.1f} s to stop"
+    assert seconds < STOPPED_WITHIN_S, f"took {seconds:.1f} s to stop"
     assert stderr.splitlines() == [
         f"stopped by SIGINT: 1 interrupted, 1 not started (see {sweep_dir / 'status.json'}); run the same "
         "command again to resume"
@@ -183,7 +190,7 @@ def test_sigterm_stops_the_sweep_keeping_the_run_it_finished_and_the_command_res
     sweep_dir = tmp_path / "sweep"
     proc, seconds, stderr = interrupted_sweep(tmp_path, signal.SIGTERM, during=RUN_NAMES[1])
     assert proc.returncode == 143, stderr
-    assert seconds < 15, f"took {seconds:.1f} s to stop"
+    assert seconds < STOPPED_WITHIN_S, f"took {seconds:.1f} s to stop"
     assert stderr.splitlines() == [
         f"stopped by SIGTERM: 1 interrupted, 0 not started (see {sweep_dir / 'status.json'}); run the same "
         "command again to resume"
