@@ -3,7 +3,14 @@ task whose physical parameters are task variables a curriculum sets at each epis
 
 - :mod:`sonic_rgc.controls.settings`: every mass grid, limit, episode length and criterion, with why;
 - :mod:`sonic_rgc.controls.envs`: the three Gymnasium environments (numpy only, no torch);
-- :mod:`sonic_rgc.controls.ddpg`: the DDPG agent (PyTorch) with exact state dicts;
+- :mod:`sonic_rgc.controls.ddpg`: the DDPG agent (PyTorch) with exact state dicts, and its replay ring;
+- :mod:`sonic_rgc.controls.config`: ``ControlsConfig``, one agent's task, method, seed and budget;
+- :mod:`sonic_rgc.controls.train`: the loop over a curriculum's rounds for one agent, with checkpoints;
+- :mod:`sonic_rgc.controls.evaluation`: the test grid, played greedily, into ``evaluation.csv``;
+- :mod:`sonic_rgc.controls.sweep`: agents as subprocesses and the results store;
+- :mod:`sonic_rgc.controls.figures`: the store read into scores, the tables and the figures;
+- :mod:`sonic_rgc.controls.claims`: the paper's claims on Figures 3-5, by the one verdict rule;
+- :mod:`sonic_rgc.controls.report`: a task's figure, tables and claims drawn together;
 - :mod:`sonic_rgc.controls.bench`: the DDPG update against a plain eager reference.
 
 Importing this package loads no torch; import ``sonic_rgc.controls.ddpg`` for the agent.
