@@ -404,7 +404,7 @@ class RainbowAgent:
     def state_dict(self) -> dict:
         """Networks, optimizer, counters and RNG states (the replay saves itself); only tensors and
         Python primitives, so ``torch.load(weights_only=True)`` reads it."""
-        state = {
+        return {
             "config": dataclasses.asdict(self.config),
             "num_actions": self.num_actions,
             "obs_shape": list(self.obs_shape),
@@ -419,7 +419,6 @@ class RainbowAgent:
             "noise_generator": self.noise_generator.get_state(),
             "rng": self.rng.bit_generator.state,
         }
-        return state
 
     def load_state_dict(self, state: dict) -> None:
         """Restore from state_dict(); the action count and observation shape must match (a replay saved

@@ -45,7 +45,7 @@ from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import DirLock, atomic_write_json, atomic_write_text, ensure_dir
 from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.seeding import derive_seed
-from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
+from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint, saved_replay
 from sonic_rgc.train.metadata import run_metadata
 
 Transition = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]
@@ -284,7 +284,7 @@ class ControlsTrainer:
         if data.get("kind") != "controls":
             raise CheckpointError(f"{self.run.checkpoint} is not a controls checkpoint")
         self.agent.load_state_dict(data["agent"])
-        replay = data.get("replay", data["agent"].get("replay"))  # older checkpoints: inside the agent's
+        replay = saved_replay(data)
         if replay is None:
             raise CheckpointError(f"{self.run.checkpoint} holds no replay; delete it to retrain the run")
         self.replay.load_state_dict(replay)

@@ -259,19 +259,51 @@ def read_rows(path: Path, required: tuple[str, ...]) -> list[Row]:
     with more or fewer fields than its header, or does not end with a newline (the harness ends
     every line with one, so a file without it was cut short mid-row).
     """
+    return _read_rows(
+        path, required, "a file written by sonic-rgc (re-run the evaluation or training that writes it)"
+    )
+
+
+_OLDER_EPISODE_NAMES = {"kind": "stage"}
+"""Column names of episodes.csv before 2026-12-23 (``LEGACY_EPISODE_COLUMNS``) -> today's."""
+
+
+def read_episode_rows(path: Path, required: tuple[str, ...] = ("step", "stage", "return")) -> list[Row]:
+    """A run's episodes.csv in today's columns (``EPISODE_COLUMNS``), whichever header wrote it: a run
+    from before 2026-12-23 (``LEGACY_EPISODE_COLUMNS``, as the committed stores hold it) names the
+    stage ``kind`` and has no round kind, read as ``""``. Damage as :func:`read_rows` says it."""
+    return _read_rows(
+        path,
+        required,
+        "a run's episodes.csv (re-run the training that writes it)",
+        older_names=_OLDER_EPISODE_NAMES,
+        defaults={"round_kind": ""},
+    )
+
+
+def _read_rows(
+    path: Path,
+    required: tuple[str, ...],
+    what: str,
+    *,
+    older_names: Mapping[str, str] | None = None,
+    defaults: Mapping[str, str] | None = None,
+) -> list[Row]:
+    """:func:`read_rows` for a file that is ``what`` (the message when a required column is absent).
+    ``older_names``: a column an earlier version wrote under another name is read under today's,
+    where today's is absent; ``defaults``: the value of a column the header lacks."""
     text = read_text(path)
     if text and not text.endswith("\n"):
         raise damaged(path, "is cut short: its last line has no end; restore or re-create it")
     try:
         lines = csv.reader(io.StringIO(text))
         header = next(lines, [])
-        absent = [c for c in required if c not in header]
+        renames = {old: new for old, new in (older_names or {}).items() if new not in header}
+        names = [renames.get(c, c) for c in header]
+        absent = [c for c in required if c not in names]
         if absent:
-            raise damaged(
-                path,
-                f"lacks the column(s) {', '.join(absent)}; it is not a file written by sonic-rgc "
-                "(re-run the evaluation or training that writes it)",
-            )
+            raise damaged(path, f"lacks the column(s) {', '.join(absent)}; it is not {what}")
+        missing = {c: v for c, v in (defaults or {}).items() if c not in names}
         rows = []
         for cells in lines:
             if not cells:
@@ -282,29 +314,9 @@ def read_rows(path: Path, required: tuple[str, ...]) -> list[Row]:
                     f", line {lines.line_num} has {len(cells)} fields, not the header's {len(header)} "
                     "(a row cut short or run together); restore or re-create it",
                 )
-            rows.append(Row(zip(header, cells, strict=True), lines.line_num))
+            rows.append(Row([*zip(names, cells, strict=True), *missing.items()], lines.line_num))
     except csv.Error as exc:
         raise damaged(path, f"is not a readable CSV file ({exc}); restore or re-create it") from None
-    return rows
-
-
-def read_episode_rows(path: Path, required: tuple[str, ...] = ("step", "stage", "return")) -> list[Row]:
-    """A run's episodes.csv in today's columns (``EPISODE_COLUMNS``), whichever header wrote it: a run
-    from before 2026-12-23 (``LEGACY_EPISODE_COLUMNS``, as the committed stores hold it) names the
-    stage ``kind`` and has no round kind, read as ``""``. Damage as :func:`read_rows` says it."""
-    rows = read_rows(path, ())
-    header = list(rows[0]) if rows else next(csv.reader(io.StringIO(read_text(path))), [])
-    if "stage" not in header and "kind" in header:
-        for row in rows:
-            row["stage"], row["round_kind"] = row.pop("kind"), ""
-        header = [*("stage" if c == "kind" else c for c in header), "round_kind"]
-    absent = [c for c in required if c not in header]
-    if absent:
-        raise damaged(
-            path,
-            f"lacks the column(s) {', '.join(absent)}; it is not a run's episodes.csv "
-            "(re-run the training that writes it)",
-        )
     return rows
 
 

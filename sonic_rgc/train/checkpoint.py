@@ -105,3 +105,10 @@ def load_resume_checkpoint(run: RunDir) -> tuple[Path, dict[str, Any]] | None:
     )
     advice = f"delete it (rm {latest}) and run --resume {run.root} again: the run then {then}"
     return latest, load_checkpoint(latest, advice=advice)
+
+
+def saved_replay(checkpoint: dict[str, Any]) -> dict[str, Any] | None:
+    """The replay state a training checkpoint holds, or None: under its own ``replay`` key beside the
+    agent's (the loop owns the replay), or inside the agent's state, where checkpoints written before
+    2026-12-23 keep it. Both tracks' trainers read it through here."""
+    return checkpoint.get("replay", checkpoint["agent"].get("replay"))

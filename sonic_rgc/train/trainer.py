@@ -35,7 +35,7 @@ from sonic_rgc.fsutil import DiskFullError, atomic_write_json, atomic_write_text
 from sonic_rgc.levels import Level, Split, is_ale_game, load_split, split_csv_text
 from sonic_rgc.rundir import CURRICULUM_COLUMNS, EPISODE_COLUMNS, RunDir
 from sonic_rgc.seeding import TRAINER_STREAMS, derive_seed
-from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint
+from sonic_rgc.train.checkpoint import load_resume_checkpoint, save_checkpoint, saved_replay
 from sonic_rgc.train.config import (
     TrainConfig,
     default_run_dir,
@@ -204,7 +204,7 @@ class TrainingSession:
         """Load agent, curriculum, counters and records from a checkpoint dict."""
         try:
             self.agent.load_state_dict(checkpoint["agent"])
-            replay = checkpoint.get("replay", checkpoint["agent"].get("replay"))  # older: in the agent's
+            replay = saved_replay(checkpoint)
             if replay is not None:
                 self.replay.load_state_dict(replay)
             self.curriculum.load_state_dict(checkpoint["curriculum"])
