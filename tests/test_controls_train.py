@@ -62,7 +62,9 @@ def test_every_method_makes_the_same_updates(tmp_path: Path) -> None:
         # the replay's 300th transition starts learning: 299 steps before it, an update at every step on
         assert learning["learning_started_step"] == 299, method
         assert learning["updates"] == 1_200 - 299, method
-    assert summaries["rgc"]["eval_steps"] == 2 * summaries["rgc"]["train_steps"]  # K=1: pre + post
+    # K=1: a pre- and a post-evaluation per round, but the budget is spent at the end of the 4th
+    # round's training, so (as in the Sonic loop) that round's post-evaluation is never played
+    assert summaries["rgc"]["eval_steps"] == 2 * summaries["rgc"]["train_steps"] - 300
     assert all(summaries[m]["eval_steps"] == 0 for m in METHODS if m != "rgc")
     # EPOpt: the warm-up batch (progress 0) writes through; the adversarial one (progress 0.5) keeps
     # the worse of its 2 episodes (ceil(0.2 * 2) = 1) and drops the other.
@@ -101,7 +103,9 @@ def test_rgc_evaluations_are_paired_and_unpaid_before_learning(tmp_path: Path) -
     observe = trainer.curriculum.observe
     trainer.curriculum.observe = lambda outcome: (outcomes.append(outcome), observe(outcome))  # type: ignore[method-assign]
     trainer.run_to_end()
-    assert len(outcomes) == 4  # 1,200 steps of 300-step episodes, K = 1
+    # 1,200 steps of 300-step episodes, K = 1: the budget is spent at the 4th round's training end,
+    # before its post-evaluation, so 3 rounds are observed
+    assert len(outcomes) == 3
     for outcome in outcomes:
         assert not outcome.learning_started and outcome.pre_eval_returns == outcome.post_eval_returns
     assert trainer.curriculum.metrics()["bandit_updates"] == 0 and trainer.agent.updates == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import cv2
 import numpy as np
@@ -17,7 +18,8 @@ from sonic_rgc.envs.ale import make_ale_env
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import ConfigError, LevelError
 from sonic_rgc.levels import Level, ale_flavour, load_split, validate_level
-from sonic_rgc.train.loop import Counters, LoopHooks, TrainingLoop
+from sonic_rgc.train.learner import RainbowLearner
+from sonic_rgc.train.loop import Counters, LoopHooks, TrainingLoop, evaluation_seed
 
 BREAKOUT = Level("ALE/Breakout-v5", "default")
 """Random play loses Breakout's five lives within a few hundred agent steps."""
@@ -197,14 +199,14 @@ def test_the_training_loop_ends_the_learners_episode_at_a_lost_life_and_not_the_
     factory = EnvFactory(backend="ale", options=ATARI_100K)
     with EnvWorkers(factory, 1, seed=0) as workers:
         loop = TrainingLoop(
-            agent=agent,
-            replay=replay,
+            learner=RainbowLearner(agent, replay),
             curriculum=curriculum,
             workers=workers,
             counters=counters,
             total_steps=4_000,
             charge_eval_steps=False,
             level_of=lambda task: task["level"],
+            evaluation_seed=functools.partial(evaluation_seed, 0),
             hooks=LoopHooks(
                 on_episode=finished.append,
                 on_iteration=lambda steps, metrics: None,

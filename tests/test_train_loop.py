@@ -2,21 +2,28 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rainbow.agent import RainbowAgent, replay_for
 from rainbow.config import get_preset
+from sonic_rgc.controls.config import ControlsConfig
+from sonic_rgc.controls.ddpg import DDPGConfig
+from sonic_rgc.controls.train import ControlsTrainer
+from sonic_rgc.curricula import EPOptOptions
 from sonic_rgc.curricula.base import TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum
 from sonic_rgc.envs import EnvFactory, EnvOptions
-from sonic_rgc.envs.testing import ScriptedEnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import Level
-from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
+from sonic_rgc.train.learner import RainbowLearner
+from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop, evaluation_seed
+from sonic_rgc.envs.testing import ScriptedEnvFactory
 
 LEVELS = [Level("ScriptedGame-Genesis", f"Level{i}") for i in range(1, 4)]
 EPISODE_STEPS = 10
@@ -51,7 +58,7 @@ class Recorder:
             on_iteration=self.on_iteration,
             checkpoint_due=lambda: bool(self._due) and self._loop_ref[0].counters.train_steps >= self._due[0],
             save_checkpoint=self.save,
-            on_round=self.outcomes.append,
+            on_round=lambda round_, outcome: self.outcomes.append(outcome),
         )
 
     def on_iteration(self, train_steps: int, metrics: list[dict]) -> None:
@@ -64,7 +71,7 @@ class Recorder:
             {
                 "step": loop.counters.train_steps,
                 "busy": sum(lane.episode is not None for lane in loop.lanes),
-                "open_replay_episodes": loop.replay.open_episodes,
+                "open_replay_episodes": loop.learner.replay.open_episodes,
                 "rounds_in_flight": len(loop.rounds),
             }
         )
@@ -91,14 +98,14 @@ def run_loop(
     recorder = Recorder(ref, checkpoint_at)
     with EnvWorkers(factory, num_envs=num_envs, seed=5) as workers:
         loop = TrainingLoop(
-            agent=agent,
-            replay=replay_for(agent),
+            learner=RainbowLearner(agent, replay_for(agent)),
             curriculum=curriculum,
             workers=workers,
             counters=Counters(),
             total_steps=total_steps,
             charge_eval_steps=charge_eval_steps,
             level_of=lambda task: task["level"],
+            evaluation_seed=loop_options.pop("evaluation_seed", functools.partial(evaluation_seed, 0)),
             hooks=recorder.hooks(),
             **loop_options,
         )
@@ -120,13 +127,13 @@ def test_joint_spends_exactly_the_budget_and_commits_every_finished_episode() ->
     assert all(e.length_steps == EPISODE_STEPS for e in finished)
     # Joint writes through: every transition of the finished episodes is sampleable, and of the two
     # partial ones (8 and 7 steps) those whose 3-step window is complete.
-    n = loop.agent.config.n_step
+    n = loop.learner.agent.config.n_step
     assert loop.counters.transitions_committed == loop.counters.transitions_discarded == 0
     assert loop.counters.transitions_written == 95
-    assert len(loop.replay) == 8 * EPISODE_STEPS + (8 - n + 1) + (7 - n + 1)
-    assert loop.replay.open_episodes == 0
-    assert loop.agent.steps == 95
-    agent = loop.agent
+    assert len(loop.learner.replay) == 8 * EPISODE_STEPS + (8 - n + 1) + (7 - n + 1)
+    assert loop.learner.replay.open_episodes == 0
+    assert loop.learner.agent.steps == 95
+    agent = loop.learner.agent
     assert 40 <= agent.learning_start_replay_size < 40 + 2 * (n + 1)
     period = agent.config.update_period_steps
     assert rec.updates == agent.updates == (95 - agent.learning_start_step) // period
@@ -142,7 +149,7 @@ def test_rgc_evaluations_are_counted_apart_and_never_enter_the_replay() -> None:
     assert loop.counters.rounds == 2
     assert kinds.count("pre_eval") == 6 and kinds.count("post_eval") == 4
     assert loop.counters.eval_steps == 10 * EPISODE_STEPS
-    assert len(loop.replay) == 6 * EPISODE_STEPS
+    assert len(loop.learner.replay) == 6 * EPISODE_STEPS
     # A round's stages run in order: pre-evaluation, training, post-evaluation.
     first_round = [e.episode.stage for e in rec.episodes if e.episode.round_id == 0]
     assert first_round == ["pre_eval", "pre_eval", "train", "train", "post_eval", "post_eval"]
@@ -164,7 +171,7 @@ def test_epopt_keeps_only_the_worst_fraction_after_warm_up() -> None:
         by_round.setdefault(e.episode.round_id, []).append(e.kept)
     kept_counts = [sum(v) for _, v in sorted(by_round.items())]
     assert kept_counts == [4, 4, 1, 1]  # 40-step batches: rounds 0 and 1 start before half the budget
-    assert len(loop.replay) == sum(kept_counts) * EPISODE_STEPS
+    assert len(loop.learner.replay) == sum(kept_counts) * EPISODE_STEPS
 
 
 def test_checkpoints_are_taken_with_nothing_in_flight() -> None:
@@ -200,7 +207,7 @@ def test_a_killed_worker_reruns_its_episode() -> None:
     assert loop.counters.train_steps == 60
     finished = [e for e in rec.episodes if e.episode.is_train]
     assert all(e.length_steps == EPISODE_STEPS for e in finished)
-    assert len(loop.replay) == len(finished) * EPISODE_STEPS
+    assert len(loop.learner.replay) == len(finished) * EPISODE_STEPS
 
 
 def test_evaluation_episodes_can_be_cut_short() -> None:
@@ -212,14 +219,14 @@ def test_evaluation_episodes_can_be_cut_short() -> None:
     recorder = Recorder(ref)
     with EnvWorkers(ScriptedEnvFactory(terminate_at_frame=4 * EPISODE_STEPS), num_envs=2, seed=5) as workers:
         loop = TrainingLoop(
-            agent=agent,
-            replay=replay_for(agent),
+            learner=RainbowLearner(agent, replay_for(agent)),
             curriculum=curriculum,
             workers=workers,
             counters=Counters(),
             total_steps=40,
             charge_eval_steps=False,
             level_of=lambda task: task["level"],
+            evaluation_seed=functools.partial(evaluation_seed, 0),
             hooks=recorder.hooks(),
             eval_max_steps=3,
         )
@@ -271,7 +278,7 @@ def run_synthetic(
         agent=agent,
         levels=SYNTHETIC_LEVELS,
         eval_greedy=eval_greedy,
-        eval_seed=11,
+        evaluation_seed=functools.partial(evaluation_seed, 11),
     )
     return loop, recorder, recorder.outcomes
 
@@ -287,7 +294,7 @@ def test_every_curriculum_gets_the_same_updates_from_the_same_replay_size() -> N
     kept = [e.kept for e in epopt_rec.episodes if e.episode.is_train]
     assert not all(kept), "the budget must hold an adversarial batch that drops episodes"
     assert epopt_loop.counters.transitions_committed > 0 and epopt_loop.counters.transitions_discarded > 0
-    agents = {name: loop.agent for name, (loop, _, _) in runs.items()}
+    agents = {name: loop.learner.agent for name, (loop, _, _) in runs.items()}
     starts = {name: a.learning_start_replay_size for name, a in agents.items()}
     updates = {name: a.updates for name, a in agents.items()}
     n_step, period = agents["joint"].config.n_step, agents["joint"].config.update_period_steps
@@ -297,7 +304,7 @@ def test_every_curriculum_gets_the_same_updates_from_the_same_replay_size() -> N
     assert max(updates.values()) - min(updates.values()) <= 8 // period, updates
     assert min(updates.values()) >= (budget - 200 - 2 * (n_step + 1)) // period - 1, updates
     for loop, rec, _ in runs.values():
-        assert rec.updates == loop.agent.updates and loop.agent.updates_owed == 0
+        assert rec.updates == loop.learner.agent.updates and loop.learner.agent.updates_owed == 0
         c = loop.counters  # every training transition is written through, or staged then committed or not
         assert c.transitions_written + c.transitions_committed + c.transitions_discarded == c.train_steps
 
@@ -320,3 +327,41 @@ def test_a_round_without_an_update_pays_a_paired_difference_of_exactly_zero(eval
     _, _, outcomes = run_synthetic("rgc", 240, config=idle, eval_greedy=eval_greedy, varied=True)
     assert all(o.post_eval_returns == o.pre_eval_returns for o in outcomes)
     assert [o.learning_started for o in outcomes][1:] == [True] * (len(outcomes) - 1)
+
+
+# --- both tracks on the one round runner ----------------------------------------------------------
+
+
+def _staged_lengths(episodes: list[tuple[str, int, bool]]) -> tuple[int, int]:
+    """(committed, discarded) transitions of finished training episodes of adversarial rounds, from
+    (round kind, length, kept) records."""
+    committed = sum(length for kind, length, kept in episodes if kind == "adversarial" and kept)
+    dropped = sum(length for kind, length, kept in episodes if kind == "adversarial" and not kept)
+    return committed, dropped
+
+
+def test_both_tracks_count_transitions_as_the_one_runner_does(tmp_path: Path) -> None:
+    """The Sonic track (Rainbow, subprocess workers) and the controls track (DDPG, in process) run on
+    the same TrainingLoop, so its counters mean the same in both: ``transitions_written`` counts the
+    write-through steps only, ``transitions_committed`` the staged steps that select kept."""
+    loop, rec, _ = run_synthetic("epopt", 360, options={"batch_episodes": 4, "warmup_fraction": 0.3})
+    sonic = [(e.episode.round_kind, e.length_steps, bool(e.kept)) for e in rec.episodes if e.episode.is_train]
+    config = ControlsConfig(
+        task="cartpole", method="epopt", train_steps=900, learning_starts_transitions=300,
+        epopt=EPOptOptions(epsilon=0.5, batch_episodes=4, warmup_fraction=0.3),
+        ddpg=DDPGConfig(hidden=(16, 16)),
+    )  # fmt: skip
+    trainer = ControlsTrainer(config, tmp_path / "controls")
+    learning = trainer.run_to_end()["learning"]
+    controls = [(r["round_kind"], r["length"], bool(r["kept"])) for r in trainer.records.episodes]
+    for episodes, counters in ((sonic, loop.counters), (controls, trainer.counters)):
+        committed, dropped = _staged_lengths(episodes)
+        assert committed > 0 and dropped > 0, "the budget must hold an adversarial batch that drops episodes"
+        assert counters.transitions_committed == committed
+        # what is not staged is written through; dropped also counts a staged batch the budget cut off
+        assert counters.transitions_discarded >= dropped
+        staged = counters.transitions_committed + counters.transitions_discarded
+        assert counters.transitions_written == counters.train_steps - staged
+        written = sum(length for kind, length, _ in episodes if kind != "adversarial")
+        assert counters.transitions_written >= written  # and the part of an episode the budget cut
+    assert learning["transitions_written"] == trainer.counters.transitions_written

@@ -5,7 +5,11 @@ task whose physical parameters are task variables a curriculum sets at each epis
 - :mod:`sonic_rgc.controls.envs`: the three Gymnasium environments (numpy only, no torch);
 - :mod:`sonic_rgc.controls.ddpg`: the DDPG agent (PyTorch) with exact state dicts, and its replay ring;
 - :mod:`sonic_rgc.controls.config`: ``ControlsConfig``, one agent's task, method, seed and budget;
-- :mod:`sonic_rgc.controls.train`: the loop over a curriculum's rounds for one agent, with checkpoints;
+- :mod:`sonic_rgc.controls.learner`: the DDPG agent, its replay and update schedule as the round runner's
+  learner;
+- :mod:`sonic_rgc.controls.inprocess`: the task environment as the round runner's environments (in process);
+- :mod:`sonic_rgc.controls.train`: one agent's run: the round runner (:mod:`sonic_rgc.train.loop`) with
+  these parts, checkpoints, records and the final test;
 - :mod:`sonic_rgc.controls.evaluation`: the test grid, played greedily, into ``evaluation.csv``;
 - :mod:`sonic_rgc.controls.sweep`: agents as subprocesses and the results store;
 - :mod:`sonic_rgc.controls.figures`: the store read into scores, the tables and the figures;

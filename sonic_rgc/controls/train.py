@@ -1,14 +1,15 @@
-"""The controls training loop: one DDPG agent, one environment, rounds of a curriculum; resumable.
+"""The controls training run: one DDPG agent, one environment, rounds of a curriculum; resumable.
 
-A round (see :mod:`sonic_rgc.curricula.base`) is run in order: its pre-evaluation episodes (RgC), its
-training episodes, its post-evaluation episodes; then ``curriculum.observe``. The rules are the Sonic
-loop's, so every method learns alike:
+The rounds are run by the one round runner of both tracks (:class:`sonic_rgc.train.loop.TrainingLoop`),
+with the DDPG learner (:mod:`sonic_rgc.controls.learner`) and the task environment in this process
+(:mod:`sonic_rgc.controls.inprocess`) as its parts, so the protocol is the Sonic track's:
 
 - **Equal learning.** :class:`rainbow.schedule.UpdateSchedule`, the Rainbow agent's own rule:
   updates start when the replay holds ``learning_starts_transitions`` and then fall due once every
   ``update_period_steps`` *training* steps, whatever the method; evaluation episodes make no update
-  and store nothing. Every method's agent therefore makes the same number of
-  updates in the same budget (``metadata.json`` records it).
+  and store nothing. Every method's agent therefore makes the same number of updates in the same
+  budget (``metadata.json`` records it). In one process the updates due for a step are made as soon
+  as its transition is stored, before the next action.
 - **EPOpt's filtering.** A round the curriculum ``filters`` (an adversarial batch) has its episodes
   staged; when the batch has been played, ``select`` names the worst ones and only those enter the
   replay. Learning goes on during the batch, on the replay as it was.
@@ -18,61 +19,51 @@ loop's, so every method learns alike:
 - **Budget.** Training stops at ``budget_steps`` training steps, inside an episode if need be; a round
   cut short is not observed (EPOpt's staged batch is dropped).
 
-Checkpoints are taken between rounds: the agent (with its replay), the curriculum, the loop's counters
-and the records so far, in one atomic file. A run killed at any moment resumes from its last checkpoint
-and, since everything is seeded and the CPU arithmetic is deterministic, ends exactly as an
+Checkpoints are taken between rounds: the agent, its replay and schedule, the curriculum, the loop's
+counters and the records so far, in one atomic file. A run killed at any moment resumes from its last
+checkpoint and, since everything is seeded and the CPU arithmetic is deterministic, ends exactly as an
 uninterrupted run would. When training ends, the agent is tested on every setting of the test grid
-(:mod:`sonic_rgc.controls.evaluation`) and the run is marked finished.
+(:mod:`sonic_rgc.controls.evaluation`) and the run is marked finished. ``episodes.csv`` holds the
+training episodes (evaluation episodes make no update and are not recorded).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rainbow.schedule import UpdateSchedule
 from sonic_rgc.controls.config import ControlsConfig
 from sonic_rgc.controls.ddpg import DDPGAgent, Replay
 from sonic_rgc.controls.envs import TaskEnv, make_env
 from sonic_rgc.controls.evaluation import play_test_grid, rows_csv, write_evaluation
+from sonic_rgc.controls.inprocess import InProcessEnvs
+from sonic_rgc.controls.learner import DDPGLearner
 from sonic_rgc.curricula import Curriculum, Round, RoundOutcome, make_curriculum
 from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.fsutil import DirLock, atomic_write_json, atomic_write_text, ensure_dir
 from sonic_rgc.rundir import ControlsRunDir
 from sonic_rgc.seeding import derive_seed
 from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint, saved_replay
+from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
 from sonic_rgc.train.metadata import run_metadata
 
-Transition = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]
-
-_TRAIN_STREAM = "controls-train"
 _EVAL_STREAM = "controls-rgc-eval"
 
 
 @dataclass
-class LoopState:
-    """The loop's counters and records: everything a checkpoint holds besides the agent and curriculum."""
+class Records:
+    """What the run writes besides the agent: its seconds of training and its CSV rows so far."""
 
-    train_steps: int = 0
-    eval_steps: int = 0
-    train_episodes: int = 0
-    transitions_written: int = 0
-    """Training transitions written through to the replay as they were played."""
-    transitions_committed: int = 0
-    """Staged training transitions that the curriculum's select let into the replay."""
-    transitions_discarded: int = 0
-    """Staged training transitions that never entered the replay (not selected, or cut off)."""
     seconds: float = 0.0
     episodes: list[dict[str, Any]] = field(default_factory=list)
+    """``episodes.csv``'s rows: the training episodes, in the order they ended."""
     curriculum: list[dict[str, Any]] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+    """``curriculum.csv``'s rows: the curriculum's sampling probabilities after each observed round."""
 
 
 class ControlsTrainer:
@@ -89,13 +80,16 @@ class ControlsTrainer:
         self.curriculum: Curriculum = make_curriculum(
             config.curriculum_name, config.task_space(), config.seed, config.curriculum_options
         )
-        self.state = LoopState()
+        self.counters = Counters()
+        self.records = Records()
         self.schedule = UpdateSchedule(
             learning_starts=config.learning_starts_transitions,
             update_period_steps=config.update_period_steps,
             batch_size=config.ddpg.batch_size,
         )
         """The equal-learning rule's clock (DDPG has soft target updates, so no target copies)."""
+        self._last_checkpoint_step = 0
+        self._started = 0.0
 
     # --- the run -----------------------------------------------------------------------------------
 
@@ -127,146 +121,73 @@ class ControlsTrainer:
             )
 
     def _train(self) -> None:
-        budget = self.config.budget_steps
-        last_checkpoint = self.state.train_steps
-        started = time.perf_counter()
-        while self.state.train_steps < budget:
-            round_ = self.curriculum.next_round(min(1.0, self.state.train_steps / budget))
-            outcome = self._play_round(round_, budget)
-            if outcome is None:
-                break
-            self.curriculum.observe(outcome)
-            self._record_curriculum(round_)
-            if self.state.train_steps - last_checkpoint >= self.config.checkpoint_interval_steps:
-                self.state.seconds += time.perf_counter() - started
-                started = time.perf_counter()
-                self._save()
-                last_checkpoint = self.state.train_steps
-        self.state.seconds += time.perf_counter() - started
+        seed = self.config.seed
+        loop = TrainingLoop(
+            learner=DDPGLearner(self.agent, self.replay, self.schedule),
+            curriculum=self.curriculum,
+            workers=InProcessEnvs([self.env], seed, first_train_episode=self.counters.train_episodes),
+            counters=self.counters,
+            total_steps=self.config.budget_steps,
+            charge_eval_steps=False,
+            level_of=dict,
+            hooks=LoopHooks(
+                on_episode=self._record_episode,
+                on_iteration=lambda train_steps, metrics: None,
+                checkpoint_due=self._checkpoint_due,
+                save_checkpoint=self._save,
+                on_round=self._record_curriculum,
+            ),
+            evaluation_seed=lambda round_id, index: derive_seed(seed, _EVAL_STREAM, round_id, index),
+            overlap_learning=False,
+        )
+        self._last_checkpoint_step = self.counters.train_steps
+        self._started = time.perf_counter()
+        loop.run_to_budget()
+        self._count_seconds()
 
-    def _play_round(self, round_: Round, budget: int) -> RoundOutcome | None:
-        """Play one round; None when the budget ran out inside it (the round is not observed)."""
-        learning_started = self.schedule.learning_started
-        seeds = [
-            derive_seed(self.config.seed, _EVAL_STREAM, round_.round_id, k)
-            for k in range(len(round_.pre_eval_tasks))
-        ]
-        pre = [self._evaluate(task, seed) for task, seed in zip(round_.pre_eval_tasks, seeds, strict=True)]
-        staged = self.curriculum.filters(round_)
-        returns: list[float] = []
-        episodes: list[list[Transition]] = []
-        end_steps: list[int] = []
-        train_steps = 0
-        for task in round_.train_tasks:
-            played = self._train_episode(task, budget, stage=staged)
-            if played is None:
-                return None
-            episode_return, transitions = played
-            returns.append(episode_return)
-            episodes.append(transitions)
-            end_steps.append(self.state.train_steps)
-            train_steps += len(transitions)
-            self.state.train_episodes += 1
-        kept = self.curriculum.select(round_, returns) if staged else [True] * len(returns)
-        for keep, transitions in zip(kept, episodes, strict=True):
-            if staged and keep:
-                self.replay.add_rows(self.replay.rows_of(transitions))
-                self.state.transitions_committed += len(transitions)
-            elif staged:
-                self.state.transitions_discarded += len(transitions)
-        post_seeds = seeds[: len(round_.post_eval_tasks)]
-        post = [
-            self._evaluate(task, seed) for task, seed in zip(round_.post_eval_tasks, post_seeds, strict=True)
-        ]
-        scores: tuple[float, ...] = ()
-        if self.curriculum.episode_score is not None:
-            scores = tuple(
-                float(self.agent.td_errors(self.replay.rows_of(t)).mean()) for t in episodes
-            )
-        eval_steps = sum(steps for _, steps in pre) + sum(steps for _, steps in post)
-        self.state.eval_steps += eval_steps
-        played = zip(round_.train_tasks, returns, kept, episodes, end_steps, strict=True)
-        for task, ret, keep, transitions, end_step in played:
-            self.state.episodes.append(
-                {
-                    "step": end_step,
-                    "stage": "train",
-                    "round_kind": round_.kind,
-                    "round": round_.round_id,
-                    **{k: float(v) for k, v in task.items()},
-                    "return": ret,
-                    "length": len(transitions),
-                    "kept": int(keep),
-                }
-            )
-        return RoundOutcome(
-            round_id=round_.round_id,
-            train_returns=tuple(returns),
-            pre_eval_returns=tuple(r for r, _ in pre),
-            post_eval_returns=tuple(r for r, _ in post),
-            train_steps=train_steps,
-            eval_steps=eval_steps,
-            learning_started=learning_started,
-            train_scores=scores,
+    def _checkpoint_due(self) -> bool:
+        steps = self.counters.train_steps - self._last_checkpoint_step
+        return steps >= self.config.checkpoint_interval_steps
+
+    def _count_seconds(self) -> None:
+        now = time.perf_counter()
+        self.records.seconds += now - self._started
+        self._started = now
+
+    def _record_episode(self, finished: FinishedEpisode) -> None:
+        episode = finished.episode
+        if not episode.is_train:
+            return
+        self.records.episodes.append(
+            {
+                "step": finished.step,
+                "stage": "train",
+                "round_kind": episode.round_kind,
+                "round": episode.round_id,
+                **{k: float(v) for k, v in episode.level.items()},
+                "return": finished.contest_return,
+                "length": finished.length_steps,
+                "kept": int(bool(finished.kept)),
+            }
         )
 
-    def _train_episode(
-        self, task: dict[str, Any], budget: int, *, stage: bool
-    ) -> tuple[float, list[Transition]] | None:
-        """One exploring episode; its transitions go to the replay as played unless ``stage``."""
-        cfg, agent, state = self.config, self.agent, self.state
-        seed = derive_seed(cfg.seed, _TRAIN_STREAM, state.train_episodes)
-        obs, _ = self.env.reset(seed=seed, options=dict(task))
-        agent.reset_noise()
-        transitions: list[Transition] = []
-        total = 0.0
-        while True:
-            if state.train_steps >= budget:
-                return None
-            action = agent.act(obs, explore=True)
-            next_obs, reward, terminated, truncated, _ = self.env.step(action)
-            transitions.append((obs, action, float(reward), next_obs, bool(terminated)))
-            if not stage:
-                self.replay.add(obs, action, float(reward), next_obs, bool(terminated))
-                state.transitions_written += 1
-            state.train_steps += 1
-            total += float(reward)
-            self._learn_on_schedule()
-            obs = next_obs
-            if terminated or truncated:
-                return total, transitions
-
-    def _learn_on_schedule(self) -> None:
-        """Count one training step and make the updates that fall due (the equal-learning rule)."""
-        for _ in range(self.schedule.advance(1, self.replay.size).updates):
-            self.agent.update(self.replay)
-
-    def _evaluate(self, task: dict[str, Any], seed: int) -> tuple[float, int]:
-        """One greedy episode (stores nothing, updates nothing): its return and steps."""
-        obs, _ = self.env.reset(seed=seed, options=dict(task))
-        total, steps = 0.0, 0
-        while True:
-            obs, reward, terminated, truncated, _ = self.env.step(self.agent.act(obs, explore=False))
-            total += float(reward)
-            steps += 1
-            if terminated or truncated:
-                return total, steps
-
-    def _record_curriculum(self, round_: Round) -> None:
+    def _record_curriculum(self, round_: Round, outcome: RoundOutcome) -> None:
         row: dict[str, Any] = {
             "round": round_.round_id,
             "kind": round_.kind,
-            "train_steps": self.state.train_steps,
+            "train_steps": self.counters.train_steps,
         }
         space = self.curriculum.task_space
         for name, probs in self.curriculum.probabilities().items():
             for value, p in zip(space.values(name), probs, strict=True):
                 row[f"p_{name}={value}"] = float(p)
-        self.state.curriculum.append(row)
+        self.records.curriculum.append(row)
 
     # --- state ---------------------------------------------------------------------------------------
 
     def _save(self) -> None:
+        self._count_seconds()
+        self._last_checkpoint_step = self.counters.train_steps
         save_checkpoint(
             self.run.checkpoint,
             {
@@ -274,7 +195,8 @@ class ControlsTrainer:
                 "agent": self.agent.state_dict(),
                 "replay": self.replay.state_dict(),
                 "curriculum": self.curriculum.state_dict(),
-                "loop": self.state.to_dict(),
+                "counters": dataclasses.asdict(self.counters),
+                "records": dataclasses.asdict(self.records),
                 "schedule": self.schedule.state_dict(),
             },
         )
@@ -283,25 +205,31 @@ class ControlsTrainer:
     def _load(self, data: dict[str, Any]) -> None:
         if data.get("kind") != "controls":
             raise CheckpointError(f"{self.run.checkpoint} is not a controls checkpoint")
+        if "counters" not in data:
+            raise CheckpointError(
+                f"{self.run.checkpoint} was written by an older version of the controls loop; delete it to "
+                "retrain the run"
+            )
         self.agent.load_state_dict(data["agent"])
         replay = saved_replay(data)
         if replay is None:
             raise CheckpointError(f"{self.run.checkpoint} holds no replay; delete it to retrain the run")
         self.replay.load_state_dict(replay)
         self.curriculum.load_state_dict(data["curriculum"])
-        self.state = LoopState(**data["loop"])
+        self.counters = Counters(**data["counters"])
+        self.records = Records(**data["records"])
         self.schedule.load_state_dict(data["schedule"])
 
     def _write_records(self) -> None:
-        atomic_write_text(self.run.episodes, rows_csv(self.state.episodes))
-        atomic_write_text(self.run.curriculum, rows_csv(self.state.curriculum))
+        atomic_write_text(self.run.episodes, rows_csv(self.records.episodes))
+        atomic_write_text(self.run.curriculum, rows_csv(self.records.curriculum))
 
     def _finish(self) -> dict[str, Any]:
         self._write_records()
         started = time.perf_counter()
         rows = play_test_grid(self.agent, self.config.task)
         write_evaluation(self.run.evaluation, self.config.task, rows)
-        state = self.state
+        counters = self.counters
         learning_start = self.schedule.learning_start_step
         metadata = run_metadata(
             finished=True,
@@ -311,15 +239,15 @@ class ControlsTrainer:
             learning={
                 "updates": self.agent.updates,
                 "learning_started_step": learning_start,
-                "train_steps": state.train_steps,
-                "eval_steps": state.eval_steps,
-                "train_episodes": state.train_episodes,
-                "transitions_written": state.transitions_written,
-                "transitions_committed": state.transitions_committed,
-                "transitions_discarded": state.transitions_discarded,
+                "train_steps": counters.train_steps,
+                "eval_steps": counters.eval_steps,
+                "train_episodes": counters.train_episodes,
+                "transitions_written": counters.transitions_written,
+                "transitions_committed": counters.transitions_committed,
+                "transitions_discarded": counters.transitions_discarded,
                 "replay_size": self.replay.size,
             },
-            train_seconds=round(state.seconds, 2),
+            train_seconds=round(self.records.seconds, 2),
             test_seconds=round(time.perf_counter() - started, 2),
         )
         save_checkpoint(

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import time
 
 import torch
@@ -27,7 +28,8 @@ from sonic_rgc.envs.transport_bench import lockstep_rate
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import load_split
 from sonic_rgc.train.config import learner_threads
-from sonic_rgc.train.loop import Counters, LoopHooks, TrainingLoop
+from sonic_rgc.train.learner import RainbowLearner
+from sonic_rgc.train.loop import Counters, LoopHooks, TrainingLoop, evaluation_seed
 from sonic_rgc.train.trainer import level_task_space
 
 
@@ -83,14 +85,14 @@ def measure(
     factory = EnvFactory(backend="synthetic", options=EnvOptions())
     with EnvWorkers(factory, num_envs, seed=0) as workers:
         loop = TrainingLoop(
-            agent=agent,
-            replay=replay,
+            learner=RainbowLearner(agent, replay),
             curriculum=curriculum,
             workers=workers,
             counters=counters,
             total_steps=warmup_steps + timed_steps,
             charge_eval_steps=False,
             level_of=lambda task: task["level"],
+            evaluation_seed=functools.partial(evaluation_seed, 0),
             hooks=hooks,
         )
         loop.run_to_budget()

@@ -1,22 +1,32 @@
-"""The trainer loop: curriculum rounds -> env workers -> the replay -> agent updates.
+"""The round runner of both tracks: curriculum rounds -> environments -> the learner's replay -> updates.
 
-One iteration steps every busy worker once, in lockstep (so a seed gives the same run): training
-episodes act with the agent's exploration (noisy nets; random actions until learning starts with
-``random_warmup``); curriculum evaluation episodes act greedily or under their own noise and never
-touch the replay. The agent's updates for one iteration's training steps run while the workers
-emulate the next iteration (``step_async`` / ``step_wait``), so learning and emulation overlap; the
-order of actions, transitions and updates is still fixed by the seed.
+The protocol is written here once; what differs between the tracks comes in as two parts:
+
+- the **learner** (:class:`Learner`): how to act, how transitions enter the replay or wait staged, how
+  updates are made and how an episode is scored: :class:`sonic_rgc.train.learner.RainbowLearner`
+  (frame stacks, n-step replay) and :class:`sonic_rgc.controls.learner.DDPGLearner` (state vectors);
+- the **environments** (:class:`Envs`): :class:`sonic_rgc.envs.vector.EnvWorkers` (one emulator per
+  subprocess, Sonic and Atari) and :class:`sonic_rgc.controls.inprocess.InProcessEnvs` (the controls tasks).
+
+One iteration steps every busy environment once, in lockstep (so a seed gives the same run): training
+episodes act with the learner's exploration; curriculum evaluation episodes act greedily or under
+their own noise and never touch the replay. With ``overlap_learning`` (subprocess workers) the updates
+for one iteration's training steps run while the workers emulate the next one (``step_async`` /
+``step_wait``), so learning and emulation overlap; without it (in-process environments, which cannot
+overlap) the updates due for a training step are made as soon as its transition is stored, before the
+next action. Either way the order of actions, transitions and updates is fixed by the seed.
 
 A round runs its stages in order (pre-evaluation, training, post-evaluation), each stage's episodes
 in parallel across workers; non-sequential curricula (Joint, EPOpt) have several rounds in flight so
 no worker idles.
 
 Equal learning for every curriculum. Training transitions write through to the replay as they are
-played, except in a round the curriculum ``filters`` (EPOpt's adversarial batches): those episodes
-are staged (:mod:`sonic_rgc.train.staging`) and committed or dropped whole when the round's training
-stage ends (the curriculum's ``select``). The agent starts learning when the replay holds
-``learning_starts_transitions`` and from then on owes an update per ``update_period_steps`` training
-steps whatever the data rule, so every curriculum makes the same number of updates for a budget.
+played (counted in ``transitions_written``), except in a round the curriculum ``filters`` (EPOpt's
+adversarial batches): those episodes are staged and committed or dropped whole when the round's
+training stage ends (the curriculum's ``select``; ``transitions_committed`` and
+``transitions_discarded``). The learner starts learning when the replay holds its learning-starts size
+and from then on owes an update per update period of training steps whatever the data rule
+(:class:`rainbow.schedule.UpdateSchedule`), so every curriculum makes the same number of updates.
 
 Common random numbers for paired evaluations. The k-th pre- and post-evaluation episodes of a round
 share an env seed (the sticky actions' draws) and, for a noisy evaluation policy, a noise seed, and
@@ -33,22 +43,92 @@ from __future__ import annotations
 
 import collections
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from rainbow.replay import ReplayBuffer
 from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome
-from sonic_rgc.envs.vector import EnvWorkers, StepResult
-from sonic_rgc.levels import Level
+from sonic_rgc.envs.vector import StepResult
 from sonic_rgc.seeding import derive_seed
-from sonic_rgc.train.scoring import episode_score
-from sonic_rgc.train.staging import StagedEpisode
 
 STAGES = ("pre_eval", "train", "post_eval")
 """A round's stages, run in this order; a stage with no episodes is skipped."""
+
+
+class Staged(Protocol):
+    """A training episode's transitions kept outside the replay (a staged episode, a scoring tape)."""
+
+    def add(self, action: Any, reward: float, next_obs: np.ndarray, terminated: bool,
+            truncated: bool) -> None:  # fmt: skip
+        """Keep one transition."""
+
+    def restart(self, first_obs: np.ndarray) -> None:
+        """The last kept step ended the learner's episode but not the game (a lost life)."""
+
+    def __len__(self) -> int:
+        """Transitions kept."""
+
+
+class Learner(Protocol):
+    """A track's agent and the replay it learns from, as the round runner sees them."""
+
+    @property
+    def learning_started(self) -> bool:
+        """Whether the replay has reached the learning-starts size (updates fall due since)."""
+
+    def act(self, obs: np.ndarray) -> Sequence[Any]:
+        """Exploring actions for a batch of training observations."""
+
+    def act_evaluation(self, obs: np.ndarray, noise: Any) -> Any:
+        """One evaluation action for a batch of one observation: greedy, or under ``noise``."""
+
+    def evaluation_noise(self, seed: int) -> Any:
+        """A noisy evaluation episode's own noise, from its seed."""
+
+    def training_episode_started(self) -> None:
+        """A training episode was reset (exploration that lives per episode starts again)."""
+
+    def learn(self, train_steps: int) -> list[dict[str, float]]:
+        """Count ``train_steps`` more training steps and make the updates that fall due; their metrics."""
+
+    def start_episode(self, obs: np.ndarray) -> Any:
+        """Open a write-through episode in the replay at its first observation; its handle."""
+
+    def add(self, handle: Any, action: Any, reward: float, next_obs: np.ndarray, terminated: bool,
+            truncated: bool) -> None:  # fmt: skip
+        """Write one transition of the episode ``handle`` through to the replay."""
+
+    def discard(self, handle: Any) -> None:
+        """Close the episode ``handle`` unfinished (what it wrote stays)."""
+
+    def stage(self, obs: np.ndarray) -> Staged:
+        """A new staged episode (or scoring tape) starting at ``obs``."""
+
+    def commit(self, staged: Any) -> int:
+        """Write a staged episode into the replay, in order; the transitions written."""
+
+    def score(self, tape: Any, kind: str) -> float:
+        """A finished training episode's learning-potential score of ``kind`` (PLR's)."""
+
+
+class Envs(Protocol):
+    """The environments the round runner steps, one episode each at a time."""
+
+    num_envs: int
+    restarts: int
+    """Environments restarted after dying or hanging (their episodes are played again)."""
+
+    def reset(self, assignments: Mapping[int, Any], seeds: Mapping[int, int]) -> dict[int, np.ndarray]:
+        """Start an episode of each assigned task (seeded where ``seeds`` says); first observations."""
+
+    def step_async(self, actions: Mapping[int, Any]) -> None:
+        """Send one action to each listed environment."""
+
+    def step_wait(self) -> dict[int, StepResult]:
+        """The results of the last ``step_async``."""
+
 
 def evaluation_seed(base_seed: int, round_id: int, index: int) -> int:
     """The env and noise seed of the ``index``-th evaluation episode of round ``round_id``: the same
@@ -64,7 +144,9 @@ class Episode:
     stage: str
     """``pre_eval``, ``train`` or ``post_eval``: where in its round the episode is played."""
     index: int
-    level: Level
+    level: Any
+    """The task as the environments take it (a Sonic or Atari :class:`~sonic_rgc.levels.Level`, a
+    controls task's values)."""
     seed: int | None = None
     """Evaluation episodes: the env (and noise) seed shared by the k-th pre and post episode."""
     round_kind: str = ""
@@ -96,11 +178,11 @@ class RoundInFlight:
     def __init__(
         self,
         round_: Round,
-        level_of: Callable[[Any], Level],
+        level_of: Callable[[Any], Any],
         *,
         filtered: bool,
         learning_started: bool,
-        eval_seed: int,
+        evaluation_seed: Callable[[int, int], int],
     ) -> None:
         self.round = round_
         self.filtered = filtered
@@ -114,7 +196,7 @@ class RoundInFlight:
         self.returns: dict[str, list[float | None]] = {p: [None] * len(t) for p, t in self.tasks.items()}
         self.scores: list[float | None] = [None] * len(round_.train_tasks)
         """Training episodes' learning-potential scores (for a curriculum with an ``episode_score``)."""
-        self.staged_episodes: list[StagedEpisode | None] = [None] * len(round_.train_tasks)
+        self.staged_episodes: list[Staged | None] = [None] * len(round_.train_tasks)
         self.finished_train: list[FinishedEpisode] = []
         self.train_steps = 0
         self.eval_steps = 0
@@ -122,7 +204,7 @@ class RoundInFlight:
         self.running = 0
         self.stage_index = -1
         self._level_of = level_of
-        self._eval_seed = eval_seed
+        self._evaluation_seed = evaluation_seed
         self.advance()
 
     @property
@@ -146,7 +228,7 @@ class RoundInFlight:
                     self.stage,
                     i,
                     self._level_of(task),
-                    None if self.stage == "train" else evaluation_seed(self._eval_seed, rid, i),
+                    None if self.stage == "train" else self._evaluation_seed(rid, i),
                     self.round.kind,
                 )
                 for i, task in enumerate(self.tasks[self.stage])
@@ -181,11 +263,11 @@ class Lane:
     episode: Episode | None = None
     flight: RoundInFlight | None = None
     obs: np.ndarray | None = None
-    handle: int | None = None
+    handle: Any = None
     """A write-through training episode's replay handle."""
-    staged: StagedEpisode | None = None
+    staged: Staged | None = None
     """A staged training episode's transitions."""
-    tape: StagedEpisode | None = None
+    tape: Staged | None = None
     """A training episode's transitions kept to score it when it ends (the staged ones if staged)."""
     noise: Any = None
     """A noisy evaluation episode's own noise generator."""
@@ -226,7 +308,8 @@ class LoopHooks:
     on_iteration: Callable[[int, list[dict[str, float]]], None]
     checkpoint_due: Callable[[], bool]
     save_checkpoint: Callable[[], None]
-    on_round: Callable[[RoundOutcome], None] = field(default=lambda outcome: None)
+    on_round: Callable[[Round, RoundOutcome], None] = field(default=lambda round_, outcome: None)
+    """Called once a round is observed, with the round and its outcome."""
 
 
 class TrainingLoop:
@@ -235,21 +318,23 @@ class TrainingLoop:
     def __init__(
         self,
         *,
-        agent: Any,
-        replay: ReplayBuffer,
+        learner: Learner,
         curriculum: Curriculum,
-        workers: EnvWorkers,
+        workers: Envs,
         counters: Counters,
         total_steps: int,
         charge_eval_steps: bool,
-        level_of: Callable[[Any], Level],
+        level_of: Callable[[Any], Any],
         hooks: LoopHooks,
+        evaluation_seed: Callable[[int, int], int],
         eval_max_steps: int = 0,
         eval_greedy: bool = True,
-        eval_seed: int = 0,
+        overlap_learning: bool = True,
     ) -> None:
-        self.agent = agent
-        self.replay = replay
+        """``level_of`` maps a curriculum task to what ``workers.reset`` takes; ``evaluation_seed``
+        gives the env (and noise) seed of a round's ``index``-th evaluation episode (the same before
+        and after training); ``overlap_learning``: see the module docstring."""
+        self.learner = learner
         self.curriculum = curriculum
         self.workers = workers
         self.counters = counters
@@ -259,7 +344,8 @@ class TrainingLoop:
         self.hooks = hooks
         self.eval_max_steps = eval_max_steps
         self.eval_greedy = eval_greedy
-        self.eval_seed = eval_seed
+        self.evaluation_seed = evaluation_seed
+        self.overlap_learning = overlap_learning
         self.lanes = [Lane() for _ in range(workers.num_envs)]
         self.rounds: list[RoundInFlight] = []
         self.draining = False
@@ -291,15 +377,15 @@ class TrainingLoop:
                 round_,
                 self.level_of,
                 filtered=self.curriculum.filters(round_),
-                learning_started=self.agent.learning_started,
-                eval_seed=self.eval_seed,
+                learning_started=self.learner.learning_started,
+                evaluation_seed=self.evaluation_seed,
             )
             self.rounds.append(flight)
             return flight.pending.popleft(), flight
         return None
 
     def _fill_free_lanes(self) -> None:
-        assignments: dict[int, Level] = {}
+        assignments: dict[int, Any] = {}
         seeds: dict[int, int] = {}
         for index, lane in enumerate(self.lanes):
             if lane.episode is not None:
@@ -319,34 +405,28 @@ class TrainingLoop:
             lane.obs, lane.steps = obs, 0
             if not lane.episode.is_train:
                 if not self.eval_greedy:
-                    lane.noise = self.agent.noise_stream(lane.episode.seed)
-            elif lane.flight.filtered:
-                lane.staged = StagedEpisode(obs)
+                    lane.noise = self.learner.evaluation_noise(lane.episode.seed)
+                continue
+            self.learner.training_episode_started()
+            if lane.flight.filtered:
+                lane.staged = self.learner.stage(obs)
             else:
-                lane.handle = self.replay.start_episode(obs)
-            if lane.episode.is_train and self.score_kind is not None:
-                lane.tape = lane.staged or StagedEpisode(obs)
+                lane.handle = self.learner.start_episode(obs)
+            if self.score_kind is not None:
+                lane.tape = lane.staged or self.learner.stage(obs)
         self._count_restarts()
 
     # --- one iteration --------------------------------------------------------------------------
-    def _train_actions(self, indices: list[int]) -> dict[int, int]:
+    def _train_actions(self, indices: list[int]) -> dict[int, Any]:
         if not indices:
             return {}
         batch = np.stack([self.lanes[i].obs for i in indices])
-        return dict(zip(indices, (int(a) for a in self.agent.act(batch)), strict=True))
+        return dict(zip(indices, self.learner.act(batch), strict=True))
 
-    def _eval_actions(self, indices: list[int]) -> dict[int, int]:
+    def _eval_actions(self, indices: list[int]) -> dict[int, Any]:
         """One forward pass per evaluation episode, so that its actions depend on nothing but its
         observations, the weights and its own noise (common random numbers)."""
-        actions = {}
-        for i in indices:
-            lane = self.lanes[i]
-            obs = lane.obs[None]
-            if lane.noise is None:
-                actions[i] = int(self.agent.act(obs, greedy=True)[0])
-            else:
-                actions[i] = int(self.agent.act_noisy(obs, lane.noise)[0])
-        return actions
+        return {i: self.learner.act_evaluation(self.lanes[i].obs[None], self.lanes[i].noise) for i in indices}
 
     def _iterate(self) -> None:
         busy = [i for i, s in enumerate(self.lanes) if s.episode is not None]
@@ -363,7 +443,8 @@ class TrainingLoop:
         self.workers.step_async(actions)
         self._learn_pending()
         results = self.workers.step_wait()
-        self._pending_train_steps = len(train)
+        if self.overlap_learning:
+            self._pending_train_steps = len(train)
         for index in sorted(results):
             self._handle_result(index, actions[index], results[index])
         self._count_restarts()
@@ -373,15 +454,19 @@ class TrainingLoop:
         emulate the current one, so learning and env stepping overlap)."""
         if self._pending_train_steps:
             steps, self._pending_train_steps = self._pending_train_steps, 0
-            metrics = self.agent.learn_on_schedule(self.replay, steps)
-            self.hooks.on_iteration(steps, metrics)
+            self.hooks.on_iteration(steps, self.learner.learn(steps))
+
+    def _learn_now(self, episode: Episode) -> None:
+        """Without overlap: a training step's updates, as soon as its transition is stored."""
+        if episode.is_train and not self.overlap_learning:
+            self.hooks.on_iteration(1, self.learner.learn(1))
 
     def _count_restarts(self) -> None:
         restarts = self.workers.restarts
         self.counters.worker_restarts += restarts - self._restarts_seen
         self._restarts_seen = restarts
 
-    def _handle_result(self, index: int, action: int, result: StepResult) -> None:
+    def _handle_result(self, index: int, action: Any, result: StepResult) -> None:
         lane = self.lanes[index]
         episode, flight = lane.episode, lane.flight
         lane.steps += 1
@@ -393,6 +478,7 @@ class TrainingLoop:
             flight.eval_steps += 1
         if result.failed:
             self._retry(lane)
+            self._learn_now(episode)
             return
         r = result
         # a lost life (ALE) ends the learner's episode with a terminal while the game goes on
@@ -403,16 +489,17 @@ class TrainingLoop:
             if cut:
                 lane.staged.restart(r.obs)
         elif lane.handle is not None:
-            self.replay.add(lane.handle, action, r.reward, r.obs, terminated, r.truncated)
+            self.learner.add(lane.handle, action, r.reward, r.obs, terminated, r.truncated)
             self.counters.transitions_written += 1
             if r.done:
                 lane.handle = None
             elif cut:
-                lane.handle = self.replay.start_episode(r.obs)
+                lane.handle = self.learner.start_episode(r.obs)
         if lane.tape is not None and lane.tape is not lane.staged:
             lane.tape.add(action, r.reward, r.obs, terminated, r.truncated)
             if cut:
                 lane.tape.restart(r.obs)
+        self._learn_now(episode)
         lane.obs = result.obs
         if result.done:
             self._finish(lane, result.info)
@@ -431,7 +518,7 @@ class TrainingLoop:
 
     def _drop_episode_data(self, lane: Lane) -> None:
         if lane.handle is not None:
-            self.replay.discard(lane.handle)
+            self.learner.discard(lane.handle)
         if lane.staged is not None:
             self.counters.transitions_discarded += len(lane.staged)
 
@@ -455,7 +542,7 @@ class TrainingLoop:
             flight.staged_episodes[episode.index] = lane.staged
             if lane.tape is not None:
                 started = time.perf_counter()
-                flight.scores[episode.index] = episode_score(self.agent, lane.tape, self.score_kind)
+                flight.scores[episode.index] = self.learner.score(lane.tape, self.score_kind)
                 self.counters.scoring_s += time.perf_counter() - started
             flight.finished_train.append(finished)
             self.counters.train_episodes += 1
@@ -483,7 +570,7 @@ class TrainingLoop:
             if staged is None:
                 continue
             if kept:
-                self.counters.transitions_committed += staged.write_to(self.replay)
+                self.counters.transitions_committed += self.learner.commit(staged)
             else:
                 self.counters.transitions_discarded += len(staged)
             flight.staged_episodes[index] = None
@@ -497,7 +584,7 @@ class TrainingLoop:
         self.curriculum.observe(outcome)
         self.counters.rounds += 1
         self.rounds.remove(flight)
-        self.hooks.on_round(outcome)
+        self.hooks.on_round(flight.round, outcome)
 
     # --- the run --------------------------------------------------------------------------------
     def _abandon_in_flight(self) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import json
 import os
 import shutil
@@ -24,7 +25,7 @@ from tqdm import tqdm
 
 from rainbow.agent import RainbowAgent, replay_for, resolve_device
 from rainbow.replay import ReplayBuffer
-from sonic_rgc.curricula.base import Curriculum, RoundOutcome, TaskSpace
+from sonic_rgc.curricula.base import Curriculum, Round, RoundOutcome, TaskSpace
 from sonic_rgc.curricula.registry import make_curriculum, make_options
 from sonic_rgc.envs import BACKENDS, EnvFactory, backend_options
 from sonic_rgc.envs.retro import IMPORT_COMMAND, rom_available
@@ -44,7 +45,8 @@ from sonic_rgc.train.config import (
     run_action_count,
 )
 from sonic_rgc.train.heatmap import figure_to_rgb, heatmap_figure
-from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop
+from sonic_rgc.train.learner import RainbowLearner
+from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop, evaluation_seed
 from sonic_rgc.train.metadata import run_metadata
 from sonic_rgc.train.records import CsvRecord, read_csv
 from sonic_rgc.train.rundir import claim_run_dir, open_run_dir, write_static_files
@@ -286,7 +288,7 @@ class TrainingSession:
         if ep.is_train:
             self.recent_returns.append(finished.contest_return)
 
-    def on_round(self, outcome: RoundOutcome) -> None:
+    def on_round(self, round_: Round, outcome: RoundOutcome) -> None:
         for key, value in self.curriculum.metrics().items():
             self.writer.add_scalar(f"curriculum/{key}", value, self.counters.train_steps)
 
@@ -420,8 +422,7 @@ class TrainingSession:
         try:
             with EnvWorkers(factory, self.config.num_envs, self.worker_seed) as workers:
                 loop = TrainingLoop(
-                    agent=self.agent,
-                    replay=self.replay,
+                    learner=RainbowLearner(self.agent, self.replay),
                     curriculum=self.curriculum,
                     workers=workers,
                     counters=self.counters,
@@ -429,7 +430,7 @@ class TrainingSession:
                     charge_eval_steps=self.config.charge_eval_steps,
                     eval_max_steps=self.config.eval_max_steps,
                     eval_greedy=self.config.eval_policy == "greedy",
-                    eval_seed=self.eval_seed,
+                    evaluation_seed=functools.partial(evaluation_seed, self.eval_seed),
                     level_of=lambda task: task["level"],
                     hooks=LoopHooks(
                         on_episode=self.on_episode,
