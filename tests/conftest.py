@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sonic_rgc.envs.testing import TestIntegration, build_test_integration
+from sonic_rgc.envs.airstriker import TestIntegration, build_test_integration
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.cli.figures import main, main_figure2
-from sonic_rgc.results.testing import (
+from sonic_rgc.rundir import RUNS, RunDir
+from tests.fabricated_runs import (
     DAMAGED_RUN_FILES,
     finished_sweep,
     run_name,
@@ -19,7 +20,6 @@ from sonic_rgc.results.testing import (
     write_scored_sweep,
     write_sweep,
 )
-from sonic_rgc.rundir import RUNS, RunDir
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}

@@ -26,8 +26,8 @@ from sonic_rgc.controls.figures import (
     summarise,
 )
 from sonic_rgc.results.errors import DamagedFilesError, NoResultsError, ResultsError
-from sonic_rgc.results.testing import cut
 from sonic_rgc.rundir import RUNS
+from tests.fabricated_runs import cut
 
 EPISODES = {"pendulum": 4, "cartpole": 3, "ball": 3}
 """Episodes per setting in the fabricated files (few, to keep the stores small)."""

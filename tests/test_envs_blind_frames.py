@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from sonic_rgc.envs import make_env
+from sonic_rgc.envs.airstriker import REWARD_PER_FRAME, TestIntegration
 from sonic_rgc.envs.retro import RetroLevelEnv
-from sonic_rgc.envs.testing import REWARD_PER_FRAME, TestIntegration
 from sonic_rgc.envs.wrappers import StochasticFrameSkip
 
 

@@ -11,8 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sonic_rgc.envs import make_env
+from sonic_rgc.envs.airstriker import REWARD_PER_FRAME, TestIntegration
 from sonic_rgc.envs.retro import make_retro_env
-from sonic_rgc.envs.testing import REWARD_PER_FRAME, TestIntegration
 from sonic_rgc.errors import LevelError
 from sonic_rgc.levels import Level, list_states
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from sonic_rgc.envs import EnvFactory, EnvOptions
-from sonic_rgc.envs.testing import ScriptedEnvFactory
 from sonic_rgc.envs.transport_bench import NullEnv
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import SonicRgcError
 from sonic_rgc.levels import Level, load_split
+from tests.scripted_envs import ScriptedEnvFactory
 
 LEVELS = load_split("sonic1-split1").train
 

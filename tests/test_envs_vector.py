@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from sonic_rgc.envs import make_env
-from sonic_rgc.envs.testing import ScriptedEnvFactory, TestIntegration, build_test_integration
+from sonic_rgc.envs.airstriker import TestIntegration, build_test_integration
 from sonic_rgc.envs.vector import EnvWorkers, worker_seed
 from sonic_rgc.errors import EnvFault, LevelError
 from sonic_rgc.levels import Level
+from tests.scripted_envs import ScriptedEnvFactory
 
 GAME_A = Level("ScriptedGame-Genesis", "Level1")
 GAME_A2 = Level("ScriptedGame-Genesis", "Level2")

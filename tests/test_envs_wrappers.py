@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sonic_rgc.envs import EnvOptions, wrap_contest
-from sonic_rgc.envs.testing import GENESIS_BUTTONS, ScriptedSonicEnv
+from sonic_rgc.envs.airstriker import GENESIS_BUTTONS
 from sonic_rgc.envs.wrappers import (
     SONIC_ACTIONS,
     AllowBacktracking,
@@ -24,6 +24,7 @@ from sonic_rgc.envs.wrappers import (
 )
 from sonic_rgc.errors import ConfigError, LevelError
 from sonic_rgc.levels import Level
+from tests.scripted_envs import ScriptedSonicEnv
 
 LEVEL = Level("ScriptedGame-Genesis", "Level1")
 

@@ -13,8 +13,8 @@ from scipy import stats
 from sonic_rgc.results import NoJointError, NoResultsError, aggregate, load_sweep
 from sonic_rgc.results.aggregate import interval, ratio_of_means
 from sonic_rgc.results.tables import markdown
-from sonic_rgc.results.testing import run_name, write_run, write_sweep
 from sonic_rgc.rundir import RUNS
+from tests.fabricated_runs import run_name, write_run, write_sweep
 
 TRAIN = ("A.Act1", "A.Act2")
 TEST = ("B.Act1", "B.Act2")

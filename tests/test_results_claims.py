@@ -9,7 +9,7 @@ import pytest
 
 from sonic_rgc.results import SweepResults, aggregate, load_sweep
 from sonic_rgc.results.claims import at_least_verdict, claims_markdown, comparable_verdict, paper_claims
-from sonic_rgc.results.testing import write_scored_sweep
+from tests.fabricated_runs import write_scored_sweep
 
 
 @pytest.mark.parametrize(

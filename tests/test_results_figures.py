@@ -17,8 +17,8 @@ from sonic_rgc.results import (
     read_curriculum,
 )
 from sonic_rgc.results.figures import played_windows, pool_curve_points
-from sonic_rgc.results.testing import run_name, write_run, write_sweep
 from sonic_rgc.rundir import RUNS, RunDir
+from tests.fabricated_runs import run_name, write_run, write_sweep
 
 
 def assert_images(paths: list[Path], stem: Path) -> None:

@@ -21,7 +21,8 @@ from sonic_rgc.results.learning import (
 )
 from sonic_rgc.results.load import load_sweep
 from sonic_rgc.results.power import agents_needed
-from sonic_rgc.results.testing import (
+from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS, RunDir, run_name
+from tests.fabricated_runs import (
     DAMAGED_RUN_FILES,
     Damage,
     cut,
@@ -30,7 +31,6 @@ from sonic_rgc.results.testing import (
     write_run,
     write_sweep,
 )
-from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS, RunDir, run_name
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -11,8 +11,8 @@ import pytest
 from sonic_rgc.results import NotASweepError, ResultsError, load_sweep
 from sonic_rgc.results.errors import DamagedFilesError
 from sonic_rgc.results.load import read_episode_rows
-from sonic_rgc.results.testing import DAMAGED_RUN_FILES, finished_sweep, run_name, write_run, write_sweep
 from sonic_rgc.rundir import EPISODE_COLUMNS, LEGACY_EPISODE_COLUMNS, RUNS, RunDir
+from tests.fabricated_runs import DAMAGED_RUN_FILES, finished_sweep, run_name, write_run, write_sweep
 
 
 def test_sweep_runs_are_read_and_incomplete_ones_reported(tmp_path: Path) -> None:
@@ -129,7 +129,7 @@ def test_folders_that_are_not_sweeps_are_rejected(tmp_path: Path, kind: str) -> 
 
 def test_the_results_package_imports_neither_torch_nor_the_environments() -> None:
     code = (
-        "import sys, sonic_rgc.results, sonic_rgc.results.testing; "
+        "import sys, sonic_rgc.results; "
         "bad = [m for m in ('torch', 'sonic_rgc.envs', 'stable_retro', 'rainbow') if m in sys.modules]; "
         "assert not bad, bad"
     )

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.per_level import per_level_markdown, per_level_rows, write_per_level_csv
-from sonic_rgc.results.testing import GAME, write_scored_sweep
+from tests.fabricated_runs import GAME, write_scored_sweep
 
 
 def two_label_sweep(root: Path) -> Path:

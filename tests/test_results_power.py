@@ -12,7 +12,7 @@ import pytest
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.errors import ResultsError
 from sonic_rgc.results.power import agents_needed, power, power_markdown, power_rows
-from sonic_rgc.results.testing import write_scored_sweep
+from tests.fabricated_runs import write_scored_sweep
 
 REPO = Path(__file__).resolve().parents[1]
 

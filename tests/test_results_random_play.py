@@ -8,8 +8,8 @@ import pytest
 
 from sonic_rgc.results import ResultsError, aggregate, load_sweep
 from sonic_rgc.results.random_play import random_markdown, random_ratios, random_rows, read_random_dir
-from sonic_rgc.results.testing import run_name, write_levels_csv, write_run, write_sweep
 from sonic_rgc.rundir import RUNS, EvalDir
+from tests.fabricated_runs import run_name, write_levels_csv, write_run, write_sweep
 
 
 def joint_sweep(root: Path) -> Path:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 from sonic_rgc.results import load_sweep
 from sonic_rgc.results.scoreless import scoreless_markdown, scoreless_rows, scoreless_shares
-from sonic_rgc.results.testing import write_scored_sweep
 from sonic_rgc.rundir import RUNS, EvalDir, RunDir, run_name
+from tests.fabricated_runs import write_scored_sweep
 
 HEADER = "level,set,episode,contest_return,length_steps,completed\n"
 

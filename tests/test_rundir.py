@@ -26,7 +26,7 @@ FILE_NAMES = rundir.RUN_FILES | {
     rundir.EVAL_LEVELS_JSON,
     RunDir(Path()).final_checkpoint.name,
 }
-ELSEWHERE = {("envs/testing.py", "metadata.json")}
+ELSEWHERE = {("envs/airstriker.py", "metadata.json")}
 """Same name, another file: a stable-retro game integration's metadata, not a run's."""
 
 

@@ -212,7 +212,7 @@ def test_a_sweep_killed_outright_takes_its_trainer_and_env_workers_with_it(tmp_p
 
 HELD_WORKERS = """
 import sys, time
-from sonic_rgc.envs.testing import ScriptedEnvFactory
+from tests.scripted_envs import ScriptedEnvFactory
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import Level
 

@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.errors import ConfigError
-from sonic_rgc.results.testing import write_run
 from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS
 from sonic_rgc.sweep.driver import run_sweep, torch_threads
 from sonic_rgc.sweep.runner import RunLog, RunTask, eval_command, train_command
@@ -24,6 +23,7 @@ from sonic_rgc.sweep.spec import (
     write_plan,
 )
 from sonic_rgc.sweep.status import DiskState, disk_state, eval_jobs
+from tests.fabricated_runs import write_run
 
 REPO = Path(__file__).resolve().parents[1]
 

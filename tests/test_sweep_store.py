@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 
 from sonic_rgc.errors import ConfigError, LockedError, PathError
-from sonic_rgc.results.testing import write_run
 from sonic_rgc.rundir import EPISODE_COLUMNS, RUNS
 from sonic_rgc.sweep import driver
 from sonic_rgc.sweep.spec import RunSpec, SweepConfig, SweepPlan, build_plan, read_plan
 from sonic_rgc.sweep.store import ResultsStore
 from sonic_rgc.sweep.upgrade import upgrade
+from tests.fabricated_runs import write_run
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN_ARGS = "--preset cpu --backend synthetic"

@@ -23,7 +23,7 @@ from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import Level
 from sonic_rgc.train.learner import RainbowLearner
 from sonic_rgc.train.loop import Counters, FinishedEpisode, LoopHooks, TrainingLoop, evaluation_seed
-from sonic_rgc.envs.testing import ScriptedEnvFactory
+from tests.scripted_envs import ScriptedEnvFactory
 
 LEVELS = [Level("ScriptedGame-Genesis", f"Level{i}") for i in range(1, 4)]
 EPISODE_STEPS = 10

@@ -23,8 +23,8 @@ import gymnasium as gym
 import numpy as np
 
 from sonic_rgc.envs import EnvOptions, make_env
+from sonic_rgc.envs.airstriker import build_test_integration
 from sonic_rgc.envs.retro import RetroLevelEnv
-from sonic_rgc.envs.testing import build_test_integration
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.envs.wrappers import StochasticFrameSkip
 from sonic_rgc.levels import Level
