@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from sonic_rgc.controls.bench import PlainDDPGUpdate, filled_agent
+from sonic_rgc.bench.ddpg import PlainDDPGUpdate, filled_agent
 from sonic_rgc.controls.ddpg import DDPGAgent, DDPGConfig, Replay
 from sonic_rgc.controls.envs import MassPendulumEnv
 from sonic_rgc.errors import CheckpointError, ConfigError

@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from sonic_rgc.bench.transport import NullEnv
 from sonic_rgc.envs import EnvFactory, EnvOptions
-from sonic_rgc.envs.transport_bench import NullEnv
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.errors import SonicRgcError
 from sonic_rgc.levels import Level, load_split

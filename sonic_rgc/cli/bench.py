@@ -1,7 +1,8 @@
 """``scripts/bench.py``: the project's benchmarks, one sub-command per component.
 
-Each sub-command lives beside the code it measures and exposes ``main(argv)``; this module only
-dispatches, so that ``python scripts/bench.py rainbow --help`` shows that benchmark's own options.
+Each sub-command is a module of :mod:`sonic_rgc.bench` (the learner's is :mod:`rainbow.bench`) and
+exposes ``main(argv)``; this module only dispatches, so that ``python scripts/bench.py rainbow --help``
+shows that benchmark's own options.
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ from sonic_rgc.cli import guarded
 
 SUITES = {
     "rainbow": ("rainbow.bench", "learner: full update vs plain eager reference, replay, GFLOP/s"),
-    "envs": ("sonic_rgc.envs.bench", "emulator, wrapper stack and subprocess workers (Airstriker)"),
-    "transport": ("sonic_rgc.envs.transport_bench", "worker-to-learner observations: pipes vs shared memory"),
-    "synthetic": ("sonic_rgc.envs.synthetic.bench", "synthetic platformer frames/s vs the emulator"),
-    "train": ("sonic_rgc.train.bench", "end-to-end training steps/s vs the learner-bound rate"),
-    "gpu": ("sonic_rgc.cli.gpu_bench", "all of the above as one budgeted run for a GPU machine"),
-    "ddpg": ("sonic_rgc.controls.bench", "controls track: DDPG update (batch 64) vs plain eager reference"),
+    "envs": ("sonic_rgc.bench.envs", "emulator, wrapper stack and subprocess workers (Airstriker)"),
+    "transport": ("sonic_rgc.bench.transport", "worker-to-learner observations: pipes vs shared memory"),
+    "synthetic": ("sonic_rgc.bench.synthetic", "synthetic platformer frames/s vs the emulator"),
+    "train": ("sonic_rgc.bench.train", "end-to-end training steps/s vs the learner-bound rate"),
+    "gpu": ("sonic_rgc.bench.gpu", "all of the above as one budgeted run for a GPU machine"),
+    "ddpg": ("sonic_rgc.bench.ddpg", "controls track: DDPG update (batch 64) vs plain eager reference"),
 }
 
 

@@ -14,8 +14,9 @@ task whose physical parameters are task variables a curriculum sets at each epis
 - :mod:`sonic_rgc.controls.sweep`: agents as subprocesses and the results store;
 - :mod:`sonic_rgc.controls.figures`: the store read into scores, the tables and the figures;
 - :mod:`sonic_rgc.controls.claims`: the paper's claims on Figures 3-5, by the one verdict rule;
-- :mod:`sonic_rgc.controls.report`: a task's figure, tables and claims drawn together;
-- :mod:`sonic_rgc.controls.bench`: the DDPG update against a plain eager reference.
+- :mod:`sonic_rgc.controls.report`: a task's figure, tables and claims drawn together.
+
+Its benchmark (the DDPG update against a plain eager reference) is :mod:`sonic_rgc.bench.ddpg`.
 
 Importing this package loads no torch; import ``sonic_rgc.controls.ddpg`` for the agent.
 """

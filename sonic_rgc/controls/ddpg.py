@@ -19,7 +19,7 @@ goes to per-operator overhead. One update is: one gather of the batch from a sin
 ring (one row per transition), the critic step, the actor step with gradients taken for the actor's
 parameters only (``torch.autograd.grad``: no critic gradients computed and thrown away), single-kernel
 ("fused") Adam steps and one ``torch._foreach_lerp_`` for all four target networks' soft updates.
-``sonic_rgc.controls.bench`` times it against a plain eager version of the same update.
+``sonic_rgc.bench.ddpg`` times it against a plain eager version of the same update.
 Torch's thread count is the caller's: at these sizes one thread is fastest on a small CPU (the bench
 prints both), and setting it is a process-wide choice the agent should not make behind a loop's back.
 Subnormal floats are flushed to zero (``DDPGConfig.flush_denormal``, measured there).

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
+from sonic_rgc.bench import ddpg as bench
 from sonic_rgc.cli import bench as bench_cli
-from sonic_rgc.controls import bench
 
 
 def test_update_rates_times_both_paths_and_the_cli_prints_them(capsys: pytest.CaptureFixture[str]) -> None:

@@ -14,7 +14,8 @@ import torch
 
 from rainbow import bench as rainbow_bench
 from rainbow.config import get_preset
-from sonic_rgc.cli import bench, gpu_bench
+from sonic_rgc.bench import gpu as gpu_bench
+from sonic_rgc.cli import bench
 
 ROOT = Path(__file__).resolve().parents[1]
 

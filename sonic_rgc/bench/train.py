@@ -22,9 +22,9 @@ import torch
 
 from rainbow.agent import RainbowAgent, replay_for, resolve_device
 from rainbow.config import get_preset
+from sonic_rgc.bench.transport import lockstep_rate
 from sonic_rgc.curricula.registry import make_curriculum
 from sonic_rgc.envs import NUM_ACTIONS, EnvFactory, EnvOptions
-from sonic_rgc.envs.transport_bench import lockstep_rate
 from sonic_rgc.envs.vector import EnvWorkers
 from sonic_rgc.levels import load_split
 from sonic_rgc.train.config import learner_threads

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sonic_rgc.envs import bench
+from sonic_rgc.bench import envs as bench
 
 
 @pytest.mark.slow
