@@ -1,4 +1,4 @@
-"""The controls training loop: equal learning across methods, EPOpt's filtering, RgC's paired
+"""The controls run on the round runner: equal learning across methods, EPOpt's filtering, RgC's paired
 evaluations and its two cart-pole bandits, the test grid, resume after SIGKILL, bad input."""
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from sonic_rgc.controls.ddpg import DDPGConfig
 from sonic_rgc.controls.evaluation import EPISODES_PER_SETTING, grid_settings
 from sonic_rgc.controls.train import ControlsTrainer, train_agent
 from sonic_rgc.curricula import EPOptOptions, RgCOptions
-from sonic_rgc.errors import ConfigError
+from sonic_rgc.errors import CheckpointError, ConfigError
 from sonic_rgc.rundir import EPISODE_RECORD_COLUMNS, ControlsRunDir
-from sonic_rgc.train.checkpoint import load_checkpoint
+from sonic_rgc.train.checkpoint import load_checkpoint, save_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = DDPGConfig(hidden=(32, 32))
@@ -174,6 +174,16 @@ def test_another_config_in_the_same_folder_is_refused(tmp_path: Path) -> None:
     train_agent(small(train_steps=400), tmp_path / "run")
     with pytest.raises(ConfigError, match=r"another config.*seed"):
         train_agent(small(train_steps=400, seed=3), tmp_path / "run")
+
+
+def test_a_checkpoint_of_the_loop_before_the_round_runner_is_refused_with_what_to_do(tmp_path: Path) -> None:
+    config = small(train_steps=400)
+    trainer = ControlsTrainer(config, tmp_path / "run")
+    trainer.run.root.mkdir()
+    older = {"kind": "controls", "agent": {}, "curriculum": {}, "loop": {"train_steps": 0}, "schedule": {}}
+    save_checkpoint(trainer.run.checkpoint, older)
+    with pytest.raises(CheckpointError, match=r"before the controls track ran on the round runner; delete"):
+        trainer.run_to_end()
 
 
 def _cli_train(run_dir: Path, *extra: str) -> list[str]:

@@ -207,8 +207,8 @@ class ControlsTrainer:
             raise CheckpointError(f"{self.run.checkpoint} is not a controls checkpoint")
         if "counters" not in data:
             raise CheckpointError(
-                f"{self.run.checkpoint} was written by an older version of the controls loop; delete it to "
-                "retrain the run"
+                f"{self.run.checkpoint} was written before the controls track ran on the round runner; "
+                "delete it to retrain the run"
             )
         self.agent.load_state_dict(data["agent"])
         replay = saved_replay(data)
