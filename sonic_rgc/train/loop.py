@@ -34,6 +34,11 @@ evaluation episodes act one at a time (a batch's composition cannot change their
 updates due for a sequential round's training are made before its post-evaluation starts. So with no
 update in between, the paired difference of returns is exactly 0.
 
+The budget. The run ends when its training steps (plus evaluation steps, where those are charged)
+reach the budget, inside an episode if need be. A round not observed by then never is: its staged
+episodes are discarded and its remaining evaluations are not played (a round whose training ends
+exactly at the budget included).
+
 Checkpoints are taken between rounds: when one is due the trainer stops issuing rounds, lets the
 rounds in flight finish (training goes on meanwhile), and saves with nothing in flight, so a resumed
 run continues exactly from a consistent state of agent, replay, curriculum and counters.
