@@ -130,6 +130,7 @@ def test_rgc_updates_both_cartpole_bandits(tmp_path: Path) -> None:
         assert len(p) == 5 and abs(p.sum() - 1) < 1e-9
         assert p.max() - p.min() > 0.01, name  # moved from uniform by its own payoffs
     header = read_csv(tmp_path / "rgc" / "curriculum.csv")[0]
+    assert list(header)[:3] == ["step", "round", "round_kind"]  # the episodes' words, no bare "kind"
     assert {k for k in header if k.startswith("p_")} == {
         f"p_cart_mass={m}" for m in settings.CARTPOLE_CART_MASSES
     } | {f"p_pole_mass={m}" for m in settings.CARTPOLE_POLE_MASSES}

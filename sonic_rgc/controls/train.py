@@ -63,7 +63,8 @@ class Records:
     episodes: list[dict[str, Any]] = field(default_factory=list)
     """``episodes.csv``'s rows: the training episodes, in the order they ended."""
     curriculum: list[dict[str, Any]] = field(default_factory=list)
-    """``curriculum.csv``'s rows: the curriculum's sampling probabilities after each observed round."""
+    """``curriculum.csv``'s rows: the curriculum's sampling probabilities after each observed round
+    (``step``, ``round``, ``round_kind``, then ``p_<variable>=<value>``)."""
 
 
 class ControlsTrainer:
@@ -173,9 +174,9 @@ class ControlsTrainer:
 
     def _record_curriculum(self, round_: Round, outcome: RoundOutcome) -> None:
         row: dict[str, Any] = {
+            "step": self.counters.train_steps,
             "round": round_.round_id,
-            "kind": round_.kind,
-            "train_steps": self.counters.train_steps,
+            "round_kind": round_.kind,
         }
         space = self.curriculum.task_space
         for name, probs in self.curriculum.probabilities().items():
