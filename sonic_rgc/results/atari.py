@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -344,7 +345,8 @@ def learning_curves(
         curves = np.array([curve_windows(r, window_steps, total_steps) for r in runs if r.game == game])
         for curve in curves:
             ax.plot(centres, curve, color="tab:blue", alpha=0.3, linewidth=0.8)
-        with np.errstate(all="ignore"):
+        with warnings.catch_warnings():  # a window in which no seed finished a game is left blank
+            warnings.simplefilter("ignore", RuntimeWarning)
             ax.plot(
                 centres, np.nanmean(curves, axis=0), color="tab:blue", linewidth=2, label="der (this project)"
             )
