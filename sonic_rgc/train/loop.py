@@ -418,7 +418,7 @@ class TrainingLoop:
             else:
                 lane.handle = self.learner.start_episode(obs)
             if self.score_kind is not None:
-                lane.tape = lane.staged or self.learner.stage(obs)
+                lane.tape = lane.staged if lane.staged is not None else self.learner.stage(obs)
         self._count_restarts()
 
     # --- one iteration --------------------------------------------------------------------------
